@@ -354,6 +354,7 @@ class Publisher(Generic[T]):
         *,
         reliable: bool = False,
         observers_only: bool = False,
+        remote_only: bool = False,
     ) -> None:
         self.key = key
         self.kind = kind
@@ -363,7 +364,11 @@ class Publisher(Generic[T]):
         self._stats = stats
         cc = zenoh.CongestionControl.BLOCK if reliable else zenoh.CongestionControl.DROP
         self._pub = session.declare_publisher(
-            key, encoding=_JSON, congestion_control=cc, express=True
+            key,
+            encoding=_JSON,
+            congestion_control=cc,
+            express=True,
+            allowed_destination=zenoh.Locality.REMOTE if remote_only else None,
         )
         self._matched = True
         self._listener = None
@@ -431,8 +436,15 @@ class Subscriber(Generic[T]):
         since the last call (or None) without blocking, and `last` is the newest ever;
       - callback: `callback(msg, key)` on Zenoh's dispatch thread (keep it short; an exception
         in it is logged, never raised into Zenoh);
-      - queue: `get(timeout_s)` blocks for the next valid message in arrival order.
+      - queue: `get(timeout_s)` blocks for the next valid message in arrival order;
+      - poll (`fifo` > 0): the samples wait in Zenoh's own FIFO channel, undecoded, and
+        `poll()` decodes the next valid one on the caller's thread, or returns None at once.
+        No Python code runs on Zenoh's thread, so a reader that spins on `poll()` while
+        holding the GIL gets a sample a few microseconds after it arrived; this is the
+        lockstep host's wait for the lever's reply (cosim.links.LockstepLink). Samples are
+        counted when they are polled; a full channel makes the sender wait, so none is lost.
     Invalid payloads are counted in `stats` under the sample's key and never reach the reader.
+    `remote_only`: only samples from other sessions, never this session's own publications.
     """
 
     def __init__(
@@ -445,6 +457,8 @@ class Subscriber(Generic[T]):
         callback: Callable[[T, str], None] | None = None,
         queue_size: int = 0,
         ring: int | None = None,
+        fifo: int = 0,
+        remote_only: bool = False,
     ) -> None:
         del ring  # kept for compatibility: the latest value is one slot (see the class doc)
         self.key = key
@@ -457,7 +471,13 @@ class Subscriber(Generic[T]):
         self._stats = stats
         self._cb = callback
         self._queue: queue.Queue[T] | None = queue.Queue(queue_size) if queue_size else None
-        self._sub = session.declare_subscriber(key, self._on_sample)
+        self._fifo = fifo > 0
+        origin = zenoh.Locality.REMOTE if remote_only else None
+        if self._fifo:
+            handler: Any = zenoh.handlers.FifoChannel(fifo)
+        else:
+            handler = self._on_sample
+        self._sub = session.declare_subscriber(key, handler, allowed_origin=origin)
 
     def _decode(self, sample: zenoh.Sample) -> T | None:
         key = str(sample.key_expr)
@@ -488,6 +508,24 @@ class Subscriber(Generic[T]):
                 self._cb(msg, str(sample.key_expr))
         except Exception:  # never let a reader's bug kill Zenoh's dispatch thread
             log.exception("subscriber callback on %s failed", self.key)
+
+    def poll(self) -> T | None:
+        """Poll form: the next valid message waiting, or None at once (invalid ones on the way
+        are counted and skipped)."""
+        if not self._fifo:
+            raise TypeError("poll() needs a Subscriber created with fifo > 0")
+        try_recv = self._sub.try_recv
+        while True:
+            try:
+                sample = try_recv()
+            except zenoh.ZError:  # undeclared, or the session closed
+                return None
+            if sample is None:
+                return None
+            msg = self._decode(sample)
+            if msg is not None:
+                self.last, self.last_rx_s = msg, time.monotonic()
+                return msg
 
     def latest(self) -> T | None:
         """Latest-value form: the newest valid message since the last call, or None."""
@@ -631,11 +669,24 @@ class Bus:
             self.session.close()
 
     def publisher(
-        self, key: str, kind: type[T], *, reliable: bool = False, observers_only: bool = False
+        self,
+        key: str,
+        kind: type[T],
+        *,
+        reliable: bool = False,
+        observers_only: bool = False,
+        remote_only: bool = False,
     ) -> Publisher[T]:
-        """`observers_only`: skip the put while no subscriber matches (see Publisher)."""
+        """`observers_only`: skip the put while no subscriber matches (see Publisher);
+        `remote_only`: to other sessions only (this session's own subscribers never see it)."""
         return Publisher(
-            self.session, key, kind, self.stats, reliable=reliable, observers_only=observers_only
+            self.session,
+            key,
+            kind,
+            self.stats,
+            reliable=reliable,
+            observers_only=observers_only,
+            remote_only=remote_only,
         )
 
     def subscriber(
@@ -646,9 +697,19 @@ class Bus:
         callback: Callable[[T, str], None] | None = None,
         queue_size: int = 0,
         ring: int | None = None,
+        fifo: int = 0,
+        remote_only: bool = False,
     ) -> Subscriber[T]:
         return Subscriber(
-            self.session, key, kind, self.stats, callback=callback, queue_size=queue_size, ring=ring
+            self.session,
+            key,
+            kind,
+            self.stats,
+            callback=callback,
+            queue_size=queue_size,
+            ring=ring,
+            fifo=fifo,
+            remote_only=remote_only,
         )
 
     def token(self, who: str) -> zenoh.LivelinessToken:

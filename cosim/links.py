@@ -298,7 +298,11 @@ class _BusLink:
             if publish_powertrain
             else None
         )
-        self._intent = self.bus.publisher(k.intent, LeverIntent, observers_only=True)
+        # to other processes only: the host's own subscription to lever/intent (the web view's
+        # virtual lever) must not receive the pilot's intent back every step
+        self._intent = self.bus.publisher(
+            k.intent, LeverIntent, observers_only=True, remote_only=True
+        )
         self.watch = self.bus.watch("lever", on_change=self._on_alive)
         if token:
             self.bus.token("host")
@@ -367,6 +371,13 @@ class _BusLink:
 class LockstepLink(_BusLink):
     """Host side of lockstep: one request a step, wait for that step's reply.
 
+    The wait spins: the host's thread polls the reply channel (`Subscriber.poll`) without
+    sleeping for up to `spin_s`, then every 0.2 ms. A thread that sleeps lets its CPU go idle,
+    and waking it again costs this kind of virtual machine 100-150 us a hop; measured here
+    (2 processes on loopback, a 600-byte message each way, 4,000 round trips): mean 380 us
+    with a blocking queue, 100 us with the spinning poll. The host has nothing else to do
+    while it waits, and the lever's compute is ~30 us, so the spin costs little CPU.
+
     `reply_timeout_s`: with the lever's token present but no reply for this long, the lever is
     taken as lost for this step (a hung process is usually dropped sooner, by the link lease);
     before a lever's first answer the limit is `first_reply_timeout_s` (a lever that just
@@ -381,6 +392,7 @@ class LockstepLink(_BusLink):
         reply_timeout_s: float = 2.0,
         first_reply_timeout_s: float = 30.0,
         resend_s: float = 0.05,
+        spin_s: float = 0.01,
         publish_powertrain: bool = True,
     ) -> None:
         super().__init__(bus, reliable=True, publish_powertrain=publish_powertrain)
@@ -388,10 +400,17 @@ class LockstepLink(_BusLink):
         self.first_reply_timeout_s = first_reply_timeout_s
         self._answered = False
         self.resend_s = resend_s
+        self.spin_s = spin_s
         self.resent = 0
         self.timeouts = 0
-        self._replies = self.bus.subscriber(self.bus.keys.reply, LeverReply, queue_size=1024)
+        self._replies = self.bus.subscriber(self.bus.keys.reply, LeverReply, fifo=4096)
         self._rtt_s: list[float] = []
+
+    def pump(self) -> None:
+        """Read (and count) whatever waits on lever/reply: a host that is not exchanging
+        (paused) calls this now and then, so that nothing piles up unread."""
+        while self._replies.poll() is not None:
+            pass
 
     def exchange(
         self,
@@ -409,16 +428,20 @@ class LockstepLink(_BusLink):
             with self._lock:
                 self._down("liveliness token absent")
             return None
-        t0 = time.perf_counter()
+        poll = self._replies.poll
+        clock = time.perf_counter
+        t0 = clock()
+        next_check = t0 + 0.001
         next_resend = t0 + self.resend_s
+        spin_end = t0 + self.spin_s
         timeout_s = self.reply_timeout_s if self._answered else self.first_reply_timeout_s
         deadline = t0 + timeout_s
         while True:
-            reply = self._replies.get(timeout_s=0.005)
-            now = time.perf_counter()
+            reply = poll()
             if reply is not None:
                 if reply.step != step:
                     continue  # an answer to an earlier (re-sent) request
+                now = clock()
                 self._answered = True
                 self._rtt_s.append(now - t0)
                 if len(self._rtt_s) > 200_000:
@@ -426,6 +449,10 @@ class LockstepLink(_BusLink):
                 self._mark_up(t_s)
                 self.last_scene, self.last_state = reply.scene, reply.state
                 return reply.state
+            now = clock()
+            if now < next_check:
+                continue
+            next_check = now + 0.001
             if not self.watch.alive():
                 with self._lock:
                     self._down("liveliness token gone while waiting")
@@ -439,6 +466,9 @@ class LockstepLink(_BusLink):
                 self.resent += 1
                 self._req.put(req, t_s=t_s)
                 next_resend = now + self.resend_s
+            if now >= spin_end:
+                time.sleep(0.0002)  # a slow or stalled lever: stop burning the core
+                next_check = 0.0
 
     def _inputs(self) -> tuple[Any, ...]:
         return (self._replies,)

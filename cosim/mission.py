@@ -435,7 +435,9 @@ class _Host:
                     + (f": {err}" if err else "")
                 )
         self._bus_pub = {
-            "aircraft": self.bus.publisher(self.bus.keys.aircraft, AircraftState),
+            "aircraft": self.bus.publisher(
+                self.bus.keys.aircraft, AircraftState, observers_only=True
+            ),
             "events": self.bus.publisher(self.bus.keys.events, Event, reliable=True),
         }
         from cosim.messages import Command
@@ -447,7 +449,9 @@ class _Host:
             if msg.source == "web":
                 self._web_new = msg
 
-        self._intents = self.bus.subscriber(self.bus.keys.intent, LeverIntent, callback=on_intent)
+        self._intents = self.bus.subscriber(
+            self.bus.keys.intent, LeverIntent, callback=on_intent, remote_only=True
+        )
         return link
 
     # -- run control from the bus (the web view's buttons) ---------------------------------------
@@ -588,6 +592,7 @@ class _Host:
         # the fail-safe only matters where the lever can be lost (over the bus, a given link)
         use_failsafe = bus_mode or not isinstance(link, InProcessLink)
         pop_link_events = getattr(link, "pop_events", None)
+        pump = getattr(link, "pump", None)
         ac_seq = 0
         intent_seq = 0
         tick = 0
@@ -625,6 +630,8 @@ class _Host:
                     while self.paused and not self.stop_requested:
                         time.sleep(0.01)
                         self._commands(t)
+                        if pump is not None:
+                            pump()  # lockstep: read what waits on lever/reply
                         if not self.paused and pacer is not None:
                             pacer.reset()
                     if pacer is not None and pacer.period_s != exch / TICK_HZ / self.speed:

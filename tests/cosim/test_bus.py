@@ -285,3 +285,122 @@ def test_config_file_from_the_environment(tmp_path, monkeypatch):
     monkeypatch.setenv(bus.CONFIG_ENV, str(tmp_path / "nope.json5"))
     with pytest.raises(UserError, match="not found"):
         bus.BusConfig().zenoh_config()
+
+
+def test_poll_reader_decodes_on_the_callers_thread_and_counts_every_sample(pair):
+    A, B = pair
+    sub = A.subscriber(A.keys.state, LeverState, fifo=64)
+    other = A.subscriber(A.keys.state, LeverState)
+    with pytest.raises(TypeError):
+        other.poll()
+    other.undeclare()  # (it would count every sample a second time)
+    time.sleep(0.3)
+    assert sub.poll() is None  # nothing yet: None at once
+    pub = B.publisher(B.keys.state, LeverState, reliable=True)
+    for i in range(5):
+        pub.put(state(0.01 * i))
+        pub.put_raw(b'{"position_m": "x"}')
+    got: list[LeverState] = []
+
+    def five() -> bool:
+        m = sub.poll()
+        if m is not None:
+            got.append(m)
+        return len(got) == 5
+
+    assert wait_for(five)
+    assert [m.position_m for m in got] == [0.01 * i for i in range(5)]
+    assert sub.last == got[-1]
+    # the invalid ones are counted when they are polled, each of them
+    assert wait_for(lambda: sub.poll() is None and A.stats.get(A.keys.state).rejected == 5), (
+        A.stats.snapshot()
+    )
+    assert A.stats.get(A.keys.state).received == 10
+    sub.undeclare()
+    assert sub.poll() is None  # undeclared: nothing, no exception
+
+
+def test_remote_only_leaves_out_the_sessions_own_messages(pair):
+    A, B = pair
+    own = A.subscriber(A.keys.intent, LeverState, queue_size=8, remote_only=True)
+    every = A.subscriber(A.keys.intent, LeverState, queue_size=8)
+    time.sleep(0.3)
+    A.publisher(A.keys.intent, LeverState, reliable=True).put(state(0.01))
+    B.publisher(B.keys.intent, LeverState, reliable=True).put(state(0.02))
+    assert {every.get(2.0).position_m, every.get(2.0).position_m} == {0.01, 0.02}
+    assert own.get(2.0).position_m == 0.02 and own.get(0.3) is None
+    # a remote-only observer stream is not sent while only this session listens
+    pub = A.publisher(A.keys.intent, LeverState, observers_only=True, remote_only=True)
+    pub.put(state(0.03))
+    assert pub.skipped == 1 and every.get(0.3) is None
+
+
+def test_the_generated_finite_check_agrees_with_a_walk_of_every_field():
+    """messages.decode rejects a non-finite number anywhere in a message; its per-type check
+    is generated code, compared here with a plain recursive walk on messages with one float
+    (nested ones included) made NaN, inf or -inf in turn."""
+    import math
+    import random
+
+    import msgspec
+
+    from cosim import messages
+
+    def walk(o) -> bool:
+        if isinstance(o, float):
+            return math.isfinite(o)
+        if isinstance(o, msgspec.Struct):
+            return all(walk(getattr(o, f)) for f in o.__struct_fields__)
+        if isinstance(o, tuple):
+            return all(walk(x) for x in o)
+        return True
+
+    def spoil(o, rng):
+        """`o` with one float somewhere in it replaced by a non-finite value."""
+        floats = [f for f in o.__struct_fields__ if isinstance(getattr(o, f), float)]
+        nested = [
+            f for f in o.__struct_fields__
+            if isinstance(getattr(o, f), msgspec.Struct)
+            or (isinstance(getattr(o, f), tuple) and getattr(o, f)
+                and isinstance(getattr(o, f)[0], msgspec.Struct))
+        ]  # fmt: skip
+        if nested and (not floats or rng.random() < 0.5):
+            f = rng.choice(nested)
+            v = getattr(o, f)
+            if isinstance(v, tuple):
+                i = rng.randrange(len(v))
+                return msgspec.structs.replace(o, **{f: (*v[:i], spoil(v[i], rng), *v[i + 1 :])})
+            return msgspec.structs.replace(o, **{f: spoil(v, rng)})
+        bad = rng.choice([math.nan, math.inf, -math.inf])
+        return msgspec.structs.replace(o, **{rng.choice(floats): bad})
+
+    pt = PowertrainState(
+        powerd_W=1.5e4, powera_W=2e5, power_shaft_W=1.5e4, ice_power_W=0.1, generator_power_W=0.2,
+        battery_power_W=-3.0, motor_power_W=1.6e4, ice_available_W=1.9e5, soc_norm=0.7,
+        bat_stat="normal", charging=False, regenerating=False, flow_case="a", fuel_kg=40.0,
+        battery_temp_K=300.0,
+    )  # fmt: skip
+    scene = messages.HapticScene(
+        friction=messages.Friction(),
+        bumps=(messages.Bump(), messages.Bump(center_m=0.1)),
+        graininess=messages.Graininess(),
+        return_force=messages.ReturnForce(),
+    )
+    samples = [
+        pt,
+        LeverStep(step=1, powertrain=pt, intent=messages.LeverIntent(position_m=0.02)),
+        messages.LeverReply(step=1, scene=scene, state=state(0.05)),
+        scene,
+        state(0.05),
+    ]
+    rng = random.Random(5)
+    for good in samples:
+        check = messages._checker(type(good))
+        assert check(good) and walk(good)
+        for _ in range(200):
+            bad = spoil(good, rng)
+            assert not walk(bad)
+            assert not check(bad), bad
+    # absent optional parts are fine
+    assert messages._checker(LeverStep)(LeverStep(step=1, powertrain=pt, intent=None))
+    assert messages._checker(messages.HapticScene)(messages.HapticScene())

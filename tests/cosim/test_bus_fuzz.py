@@ -130,11 +130,14 @@ def test_host_side_survives_and_counts_every_bad_payload():
         rt = RealtimeLink(bus, publish_powertrain=False)  # lever/state, lever/scene
         k = bus.keys
         targets = {k.reply: LeverReply, k.state: LeverState, k.scene: HapticScene}
-        _attack(
-            ep, "fz", targets, until=lambda: all(bus.stats.get(t).rejected >= N for t in targets)
-        )
+
+        def counted(keys) -> bool:
+            lock.pump()  # lockstep's replies wait in a channel the host reads: read them
+            return all(bus.stats.get(t).rejected >= N for t in keys)
+
+        _attack(ep, "fz", targets, until=lambda: counted(targets))
         for key in targets:
-            ok = wait_for(lambda key=key: bus.stats.get(key).rejected >= N, 30.0)
+            ok = wait_for(lambda key=key: counted([key]), 30.0)
             assert ok, (key, bus.stats.snapshot()["keys"])
             st = bus.stats.get(key)
             assert st.rejected == N and st.received == N and st.last_reason
