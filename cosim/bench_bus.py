@@ -101,18 +101,15 @@ def _echo_main(ep: str, n: int) -> None:
     print(json.dumps({"peak_rss_MiB": peak_rss_MiB()}), flush=True)
 
 
-def bench_rtt(n: int) -> dict[str, float]:
+def bench_rtt(n: int, paced: bool = True) -> dict[str, float]:
+    """Ping-pong: put a LeverState, wait for its echo (polled, as the lockstep host waits for
+    a reply); paced: the next one at the next millisecond (a 1 kHz stream: both processes
+    sleep in between, and waking a sleeping CPU of this virtual machine costs a few hundred
+    microseconds), else at once (back to back, as lockstep exchanges follow each other)."""
     ep = f"tcp/127.0.0.1:{_free_port()}"
     with open_bus(BusConfig(run=RUN, listen=(ep,))) as bus:
-        sent: dict[int, float] = {}
         rtt: list[float] = []
-
-        def on_echo(msg: LeverState, key: str) -> None:
-            t0 = sent.pop(msg.seq, None)
-            if t0 is not None:
-                rtt.append(time.perf_counter() - t0)
-
-        bus.subscriber(f"{bus.keys.prefix}/bench/echo", LeverState, callback=on_echo)
+        echoes = bus.subscriber(f"{bus.keys.prefix}/bench/echo", LeverState, fifo=64)
         w = bus.watch("web")
         proc = _spawn(["-c", f"from cosim.bench_bus import _echo_main; _echo_main({ep!r}, {n})"])
         try:
@@ -126,12 +123,20 @@ def bench_rtt(n: int) -> dict[str, float]:
             )  # fmt: skip
             pace = Pacer(0.001)
             for _ in range(n):
-                sent[pub.seq] = time.perf_counter()
+                seq = pub.seq
+                t0 = time.perf_counter()
                 pub.put(st)
-                pace.wait()
-            deadline = time.monotonic() + 5
-            while sent and time.monotonic() < deadline:
-                time.sleep(0.01)
+                deadline = t0 + 0.5
+                while True:
+                    echo = echoes.poll()
+                    now = time.perf_counter()
+                    if echo is not None and echo.seq == seq:
+                        rtt.append(now - t0)
+                        break
+                    if now > deadline:
+                        break  # lost (counted below)
+                if paced:
+                    pace.wait()
             out, _ = proc.communicate(timeout=30)
         finally:
             if proc.poll() is None:
@@ -288,6 +293,9 @@ def bench_realtime(duration_s: float) -> dict[str, Any]:
 def bench(quick: bool) -> dict[str, Any]:
     figures: dict[str, Any] = {}
     figures.update(bench_rtt(500 if quick else 3000))
+    b2b = bench_rtt(500 if quick else 3000, paced=False)
+    figures["bus_rtt_back_to_back_p50_us"] = b2b["bus_rtt_p50_us"]
+    figures["bus_rtt_back_to_back_p99_us"] = b2b["bus_rtt_p99_us"]
     figures.update(bench_lockstep(300 if quick else 2000))
     figures.update(bench_sigstop())
     figures.update(bench_realtime(2.0 if quick else 10.0))
