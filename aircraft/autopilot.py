@@ -188,6 +188,8 @@ class Autopilot:
         self._t_touch_s = 0.0
         self.touchdown: Touchdown | None = None
         self.index = 0
+        self.phase: Phase = plan.phases[0]
+        """The phase being flown (plan.phases[index])."""
         self.completed = False
         self._reached: list[str] = [plan.phases[0].kind]
         self._enter_phase(None)
@@ -218,14 +220,16 @@ class Autopilot:
         return None if p.to is None else self._point(i, p.to, "to")
 
     @property
-    def phase(self) -> Phase:
-        return self.plan.phases[self.index]
-
-    @property
     def phases_reached(self) -> tuple[str, ...]:
         return tuple(self._reached)
 
     def _enter_phase(self, s: Sensors | None) -> None:
+        p = self.phase
+        g = self.gains
+        self._flaps_norm = p.flaps_norm if p.kind in ("takeoff", "approach", "landing") else 0.0
+        self._v_low_m_s = g.protect_low_cas_m_s + self._flaps_norm * (
+            g.protect_low_full_flap_cas_m_s - g.protect_low_cas_m_s
+        )
         self._t0_s = s.t_s if s else 0.0
         self._dist_m = 0.0
         self._wp = 0
@@ -315,13 +319,8 @@ class Autopilot:
         return _asin_ratio(vz, s.tas_m_s)
 
     def _v_low(self) -> float:
-        """The low-speed protection for the phase's flap setting."""
-        g = self.gains
-        p = self.phase
-        flaps = p.flaps_norm if p.kind in ("takeoff", "approach", "landing") else 0.0
-        return g.protect_low_cas_m_s + flaps * (
-            g.protect_low_full_flap_cas_m_s - g.protect_low_cas_m_s
-        )
+        """The low-speed protection for the phase's flap setting (set on entering a phase)."""
+        return self._v_low_m_s
 
     def _gamma_command(self, s: Sensors, dt: float) -> float:
         p = self.phase
@@ -362,13 +361,14 @@ class Autopilot:
         if not self.completed and self._phase_done(s):
             if self.index + 1 < len(self.plan.phases):
                 self.index += 1
+                self.phase = self.plan.phases[self.index]
                 self._reached.append(self.phase.kind)
                 self._enter_phase(s)
             else:
                 self.completed = True
         p = self.phase
         c = Controls()
-        c.flaps_norm = p.flaps_norm if p.kind in ("takeoff", "approach", "landing") else 0.0
+        c.flaps_norm = self._flaps_norm
         if p.kind == "landing":
             return self._landing(s, dt, c)
         psi_t = self._heading_target(s)

@@ -211,6 +211,24 @@ class Aircraft:
         }
         self._n = {k: node(v) for k, v in names.items() if isinstance(v, str)}
         self._structure = [node(v) for v in names["wow_structure"]]
+        # bound getters and setters for the per-step reads and writes (a dict lookup and an
+        # attribute lookup less each, ~30 of them a step)
+        n = self._n
+        self._get = tuple(
+            n[k].get_double_value
+            for k in (
+                "cas", "tas", "vg", "alt", "agl", "hdot", "theta", "phi", "psi", "alpha", "beta",
+                "p", "q", "r", "lat", "lon", "wow0", "wow1", "wow2", "rpm",
+            )
+        )  # fmt: skip
+        self._set = tuple(
+            n[k].set_double_value
+            for k in (
+                "elevator", "aileron", "rudder", "steer", "flaps", "brake_l", "brake_r",
+                "throttle", "regen",
+            )
+        )  # fmt: skip
+        self._get_structure = tuple(x.get_double_value for x in self._structure)
 
     def _wow(self) -> bool:
         n = self._n
@@ -221,38 +239,37 @@ class Aircraft:
         )
 
     def _read(self) -> Sensors:
-        n = self._n
+        (cas, tas, vg, alt, agl, hdot, theta, phi, psi, alpha, beta, p, q, r, lat, lon,
+         wow0, wow1, wow2, _rpm) = self._get  # fmt: skip
         s = self._sensors
         s.t_s = self._steps * self.dt_s
-        s.on_ground = self._wow()
-        s.cas_m_s = n["cas"].get_double_value() * FT_M
-        s.tas_m_s = n["tas"].get_double_value() * FT_M
-        s.ground_speed_m_s = n["vg"].get_double_value() * FT_M
-        s.alt_m = n["alt"].get_double_value() * FT_M
-        s.agl_m = n["agl"].get_double_value() * FT_M
-        s.climb_m_s = n["hdot"].get_double_value() * FT_M
-        s.theta_rad = n["theta"].get_double_value()
-        s.phi_rad = n["phi"].get_double_value()
-        s.psi_rad = n["psi"].get_double_value()
-        s.alpha_rad = n["alpha"].get_double_value()
-        s.beta_rad = n["beta"].get_double_value()
-        s.p_rad_s = n["p"].get_double_value()
-        s.q_rad_s = n["q"].get_double_value()
-        s.r_rad_s = n["r"].get_double_value()
-        s.east_m, s.north_m = self.airfield.enu_m(
-            n["lat"].get_double_value(), n["lon"].get_double_value()
-        )
+        s.on_ground = wow0() > 0.5 or wow1() > 0.5 or wow2() > 0.5
+        s.cas_m_s = cas() * FT_M
+        s.tas_m_s = tas() * FT_M
+        s.ground_speed_m_s = vg() * FT_M
+        s.alt_m = alt() * FT_M
+        s.agl_m = agl() * FT_M
+        s.climb_m_s = hdot() * FT_M
+        s.theta_rad = theta()
+        s.phi_rad = phi()
+        s.psi_rad = psi()
+        s.alpha_rad = alpha()
+        s.beta_rad = beta()
+        s.p_rad_s = p()
+        s.q_rad_s = q()
+        s.r_rad_s = r()
+        s.east_m, s.north_m = self.airfield.enu_m(lat(), lon())
         return s
 
     def _apply(self, c: Controls) -> None:
-        n = self._n
-        n["elevator"].set_double_value(c.elevator_norm)
-        n["aileron"].set_double_value(c.aileron_norm)
-        n["rudder"].set_double_value(c.rudder_norm)
-        n["steer"].set_double_value(c.steer_norm)
-        n["flaps"].set_double_value(c.flaps_norm)
-        n["brake_l"].set_double_value(c.brake_norm)
-        n["brake_r"].set_double_value(c.brake_norm)
+        elevator, aileron, rudder, steer, flaps, brake_l, brake_r, _thr, _regen = self._set
+        elevator(c.elevator_norm)
+        aileron(c.aileron_norm)
+        rudder(c.rudder_norm)
+        steer(c.steer_norm)
+        flaps(c.flaps_norm)
+        brake_l(c.brake_norm)
+        brake_r(c.brake_norm)
 
     # --- the public interface ---------------------------------------------------------------
 
@@ -268,7 +285,7 @@ class Aircraft:
             regen = max(regen, -p)
             p = 0.0
         m = self.motor
-        omega = self._n["rpm"].get_double_value() * (2.0 * math.pi / 60.0)
+        omega = self._get[19]() * (2.0 * math.pi / 60.0)  # propeller rpm
         p_max = min(m.rating_W, m.max_torque_N_m * max(omega, 1.0))
         self.torque_limited = p > p_max
         p = min(p, p_max)
@@ -277,15 +294,15 @@ class Aircraft:
             regen = 0.0
         self.shaft_power_W = p
         self.regen_power_W = regen
-        self._n["throttle"].set_double_value(p / m.rating_W)
-        self._n["regen"].set_double_value(regen)
+        self._set[7](p / m.rating_W)  # throttle
+        self._set[8](regen)
         self._apply(self.autopilot.update(s, self.dt_s))
         if not self.fdm.run():
             raise UserError("aircraft: JSBSim stopped the simulation")
         self._steps += 1
         self._read()
         if not self.crashed and self._sensors.agl_m < 6.0:  # only near the ground
-            structure = any(n.get_double_value() > 0.5 for n in self._structure)
+            structure = any(get() > 0.5 for get in self._get_structure)
             off_field = (
                 self._sensors.on_ground and self.autopilot._airborne and self.phase != "landing"
             )

@@ -410,20 +410,24 @@ class SimLever:
     def state(self, t_s: float | None = None, seq: int = 0, step: int = -1) -> LeverState:
         """The device's state now; `faults` holds every bit seen since the previous state()."""
         s = self._s
-
-        def fin(v: float) -> float:
-            return float(v) if math.isfinite(v) else 0.0
-
+        # one read of the state array into Python floats; a non-finite value reads 0.0
+        # (x - x is 0.0 for a finite x, NaN otherwise)
+        item = s.item
+        x = item(K.S_XMEAS)
+        v = item(K.S_VF)
+        fm = item(K.S_FMEAS)
+        fr = item(K.S_FREF)
+        fc = item(K.S_FCUR)
         seen = int(s[K.S_FAULTS_SEEN]) | int(s[K.S_FAULTS])
         s[K.S_FAULTS_SEEN] = s[K.S_FAULTS]
         return LeverState(
             seq=seq,
             t_s=self.tick / TICK_HZ if t_s is None else t_s,
-            position_m=fin(s[K.S_XMEAS]),
-            velocity_m_s=fin(s[K.S_VF]),
-            force_meas_N=fin(s[K.S_FMEAS]),
-            force_ref_N=fin(s[K.S_FREF]),
-            motor_force_N=fin(s[K.S_FCUR]),
+            position_m=x if x - x == 0.0 else 0.0,
+            velocity_m_s=v if v - v == 0.0 else 0.0,
+            force_meas_N=fm if fm - fm == 0.0 else 0.0,
+            force_ref_N=fr if fr - fr == 0.0 else 0.0,
+            motor_force_N=fc if fc - fc == 0.0 else 0.0,
             faults=seen,
             step=step,
         )

@@ -93,6 +93,7 @@ class Powertrain:
         "_eps",
         "_eta",
         "_failures",
+        "_failures_t",
         "_gen_failed",
         "_ice",
         "_isolated_J",
@@ -157,6 +158,8 @@ class Powertrain:
         self._gen_failed = False
         self._derate = 1.0
         self._failures: set[str] = set()
+        self._failures_t: tuple[str, ...] = ()
+        """The active failures in FAILURES order (kept with _failures: read every state())."""
         self._eta = p.ice.generator_efficiency
         self._k1 = p.motor.loss_k1
         self._k2 = p.motor.loss_k2_per_W
@@ -203,6 +206,7 @@ class Powertrain:
         if failure in self._failures:
             return
         self._failures.add(failure)
+        self._failures_t = tuple(f for f in FAILURES if f in self._failures)
         if failure == "ice":
             self._ice.failed = True
         elif failure == "generator":
@@ -221,6 +225,7 @@ class Powertrain:
         if failure not in self._failures:
             return
         self._failures.discard(failure)
+        self._failures_t = tuple(f for f in FAILURES if f in self._failures)
         if failure == "ice":
             self._ice.failed = False
         elif failure == "generator":
@@ -232,7 +237,7 @@ class Powertrain:
 
     @property
     def failures(self) -> tuple[str, ...]:
-        return tuple(f for f in FAILURES if f in self._failures)
+        return self._failures_t
 
     # ------------------------------------------------------------------ read-outs
     @property
@@ -288,28 +293,46 @@ class Powertrain:
 
     def state(self, t_s: float, seq: int = 0) -> PowertrainState:
         eps = self._eps
+        ice = self._ice
+        bat = self._bat
+        bp = self.p.battery
+        soc = bat.soc_norm
+        shaft = self.power_shaft_W
+        b = self.battery_power_W
+        gen = self.generator_power_W
+        ice_p = ice.power_W
         return PowertrainState(
             seq=seq,
             t_s=float(t_s),
             powerd_W=self.powerd_W,
             powera_W=self.powera_W,
-            power_shaft_W=self.power_shaft_W,
-            ice_power_W=self._ice.power_W,
-            generator_power_W=self.generator_power_W,
-            battery_power_W=self.battery_power_W,
+            power_shaft_W=shaft,
+            ice_power_W=ice_p,
+            generator_power_W=gen,
+            battery_power_W=b,
             motor_power_W=self.motor_power_W,
             ice_available_W=self.ice_available_W,
-            soc_norm=self._bat.soc_norm,
-            bat_stat=self.bat_stat,  # type: ignore[arg-type]
-            charging=self.battery_power_W < -eps,
-            regenerating=self.power_shaft_W < -eps,
+            soc_norm=soc,
+            bat_stat=(
+                "empty"
+                if soc <= bp.soc_empty_norm
+                else "low"
+                if soc <= bp.soc_low_norm
+                else "normal"
+            ),  # as the bat_stat property
+            charging=b < -eps,
+            regenerating=shaft < -eps,
             flow_case=self.flow_case,  # type: ignore[arg-type]
-            fuel_kg=self._ice.fuel_kg,
-            battery_temp_K=self._bat.temp_K,
-            failures=self.failures,
-            fuel_used_kg=self._ice.fuel_burned_kg,
-            battery_energy_J=self._bat.stored_J(),
-            losses_W=self.losses_W,
+            fuel_kg=ice.fuel_kg,
+            battery_temp_K=bat.temp_K,
+            failures=self._failures_t,
+            fuel_used_kg=ice.fuel_burned_kg,
+            battery_energy_J=bat.stored_J(),
+            # as the losses_W property
+            losses_W=(ice.fuel_power_W - ice_p)
+            + (ice_p - gen)
+            + (self.motor_power_W - shaft)
+            + (bat.chem_power_W - bat.power_W),
             regen_available_W=self.regen_available_W,
         )
 
