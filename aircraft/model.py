@@ -229,6 +229,10 @@ class Aircraft:
             )
         )  # fmt: skip
         self._get_structure = tuple(x.get_double_value for x in self._structure)
+        af = self.airfield
+        self._ref_lat_deg = af.ref_lat_deg
+        self._ref_lon_deg = af.ref_lon_deg
+        self._m_m, self._n_cos_m = af._radii_m()
 
     def _wow(self) -> bool:
         n = self._n
@@ -258,7 +262,10 @@ class Aircraft:
         s.p_rad_s = p()
         s.q_rad_s = q()
         s.r_rad_s = r()
-        s.east_m, s.north_m = self.airfield.enu_m(lat(), lon())
+        # airfield.enu_m, with the airfield's radii read once (_bind)
+        dlon = (lon() - self._ref_lon_deg + 180.0) % 360.0 - 180.0
+        s.east_m = math.radians(dlon) * self._n_cos_m
+        s.north_m = math.radians(lat() - self._ref_lat_deg) * self._m_m
         return s
 
     def _apply(self, c: Controls) -> None:
@@ -276,19 +283,25 @@ class Aircraft:
     def step(self, shaft_power_W: float, regen_power_W: float = 0.0) -> None:
         """One JSBSim step (dt_s) with the autopilot; shaft power < 0 means regeneration."""
         p = float(shaft_power_W)
-        regen = max(float(regen_power_W), 0.0)
-        if not (math.isfinite(p) and math.isfinite(regen)):
+        regen = float(regen_power_W)
+        if p - p != 0.0 or regen - regen != 0.0:  # inf or NaN
             raise UserError(
                 f"aircraft.step: non-finite power (shaft {shaft_power_W!r}, regen {regen_power_W!r})"
             )
+        if regen < 0.0:
+            regen = 0.0
         if p < 0.0:
-            regen = max(regen, -p)
+            if -p > regen:
+                regen = -p
             p = 0.0
         m = self.motor
         omega = self._get[19]() * (2.0 * math.pi / 60.0)  # propeller rpm
-        p_max = min(m.rating_W, m.max_torque_N_m * max(omega, 1.0))
+        p_max = m.max_torque_N_m * (omega if omega > 1.0 else 1.0)
+        if p_max > m.rating_W:
+            p_max = m.rating_W
         self.torque_limited = p > p_max
-        p = min(p, p_max)
+        if p > p_max:
+            p = p_max
         s = self._sensors
         if s.tas_m_s < m.min_regen_tas_m_s:
             regen = 0.0

@@ -551,6 +551,8 @@ class _Host:
 
         sc = self.sc
         ac = self.aircraft
+        sens = ac.sensors  # updated in place by every ac.step
+        ap = ac.autopilot
         pt = self.powertrain
         link = self.link
         pilot = self.pilot
@@ -662,7 +664,7 @@ class _Host:
                 tick += exch
                 due = int(tick * jsb_Hz // TICK_HZ)
                 for _ in range(due - jsb_due):
-                    pt.step(dt_jsb, demand, ac.tas_m_s, ac.on_ground)
+                    pt.step(dt_jsb, demand, sens.tas_m_s, sens.on_ground)
                     shaft = pt.power_shaft_W
                     if shaft >= 0.0:
                         ac.step(shaft, 0.0)
@@ -694,8 +696,8 @@ class _Host:
                         rec.write(keys.aircraft, t, ac_state)
                     if bus_ac is not None:
                         bus_ac.put(ac_state, t_s=t)
-                if ac.phase != phase:
-                    phase = ac.phase
+                if ap.phase.kind != phase:
+                    phase = ap.phase.kind
                     phase_t0 = t
                     self._event(t, "phase", phase)
                     for f in by_phase.get(phase, ()):
@@ -712,7 +714,7 @@ class _Host:
                     rec.maybe_flush()
                 if obs is not None:
                     obs(step, t, ac_state, pt_state, scene, lever_state)
-                if ac.completed:
+                if ap.completed:
                     self._event(t, "completed", ",".join(ac.phases_reached))
                     break
                 if tick >= max_tick:
