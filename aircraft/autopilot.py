@@ -428,12 +428,15 @@ class Autopilot:
         if not s.on_ground and s.alpha_rad > g.alpha_limit_rad:
             theta_cmd = min(theta_cmd, s.theta_rad - 2.0 * (s.alpha_rad - g.alpha_limit_rad))
             self._i_gamma = min(self._i_gamma, theta_cmd)  # no wind-up against the limiter
-        theta_cmd = _clip(theta_cmd, g.theta_min_rad, g.theta_max_rad)
-        e = _clip(theta_cmd - s.theta_rad, -0.25, 0.25)
-        self._i_theta = _clip(self._i_theta + e * dt, -0.6, 0.6)
-        return _clip(
-            -(g.pitch_P * e + g.pitch_I * self._i_theta - g.pitch_D * s.q_rad_s), -1.0, 1.0
-        )
+        # (the clips written out: this runs every JSBSim step)
+        lo, hi = g.theta_min_rad, g.theta_max_rad
+        theta_cmd = lo if theta_cmd < lo else hi if theta_cmd > hi else theta_cmd
+        e = theta_cmd - s.theta_rad
+        e = -0.25 if e < -0.25 else 0.25 if e > 0.25 else e
+        i = self._i_theta + e * dt
+        self._i_theta = i = -0.6 if i < -0.6 else 0.6 if i > 0.6 else i
+        u = -(g.pitch_P * e + g.pitch_I * i - g.pitch_D * s.q_rad_s)
+        return -1.0 if u < -1.0 else 1.0 if u > 1.0 else u
 
     def _landing(self, s: Sensors, dt: float, c: Controls) -> Controls:
         """Glide path to the aim point on the centreline, flare, touchdown, roll-out with brakes.

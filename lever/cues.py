@@ -158,6 +158,8 @@ class CueLogic:
     def __init__(self, params: CueParams | None = None, lever_map: PowerLeverMap | None = None):
         self.params = params or CueParams()
         self.lever_map = lever_map or PowerLeverMap()
+        self._max_power_W = self.lever_map.max_power_W  # (read every exchange)
+        self._regen_end_m = self.lever_map.regen_end_m
         self._seq = 0
         self._anchor_m: float | None = None
         self._backward = False
@@ -197,18 +199,19 @@ class CueLogic:
         ice_shaft_W = pt.ice_available_W * self.params.motor_efficiency_norm
         if ice_shaft_W <= 0.0 or ice_shaft_W >= pt.powera_W:
             return None
-        if ice_shaft_W >= self.lever_map.max_power_W:
+        if ice_shaft_W >= self._max_power_W:
             return None
         return self.lever_map.position_m(ice_shaft_W)
 
     def available_border_m(self, pt: PowertrainState) -> float | None:
         """Lever position of `powera` (onset of the return force), or None past the stroke."""
-        if pt.powera_W >= self.lever_map.max_power_W:
+        powera = pt.powera_W
+        if powera >= self._max_power_W:
             return None
-        return self.lever_map.position_m(max(pt.powera_W, 0.0))
+        return self.lever_map.position_m(powera if powera > 0.0 else 0.0)
 
     def regen_border_m(self) -> float:
-        return self.lever_map.regen_end_m
+        return self._regen_end_m
 
     # -- the rules -----------------------------------------------------------------------------
 
