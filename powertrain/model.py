@@ -99,6 +99,7 @@ class Powertrain:
         "_isolated_J",
         "_k1",
         "_k2",
+        "_motor_p",
         "_overload_J",
         "_stored0_J",
         "_strategy",
@@ -166,6 +167,7 @@ class Powertrain:
         self._eps = p.flow_eps_W
         self._elec_rated_W = p.ice.electrical_rated_W
         m = p.motor
+        self._motor_p = m  # (read every step)
         self._windmill_k = m.windmill_cp * 0.5 * m.air_density_kg_m3 * m.disc_area_m2
         self._overload_J = 0.0
         self._isolated_J = 0.0
@@ -372,7 +374,7 @@ class Powertrain:
         ice = self._ice
         k1 = self._k1
         k2 = self._k2
-        mp = self.p.motor
+        mp = self._motor_p
         bat.limits(dt_s)
         dis_max = bat.dis_max_W
         chg_max = bat.chg_max_W
