@@ -12,6 +12,9 @@ simulation time in ns. The file is written in small chunks and flushed as it goe
 from __future__ import annotations
 
 import json
+import os
+import signal
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -53,6 +56,13 @@ class Recorder:
 
     `flush_every_s` (wall clock) bounds how much a killed process can lose; the chunk size
     bounds it too. Use as a context manager or call `close()`.
+
+    Ctrl-C and SIGTERM wait for the write in progress: a Python signal handler runs between
+    any two bytecodes of the main thread, and a KeyboardInterrupt raised inside the MCAP
+    writer left a chunk whose index counted a message its data did not hold (the footer said
+    5,461 messages, a reader found 4,693). While it records, the Recorder stands in front of
+    the SIGINT and SIGTERM handlers (main thread only): a signal during a write is held and
+    handed to the handler that was there before as soon as the write is done.
     """
 
     def __init__(
@@ -80,6 +90,46 @@ class Recorder:
         self._flush_every_s = flush_every_s
         self._next_flush = time.monotonic() + flush_every_s
         self.closed = False
+        self._writing = False
+        self._held: tuple[int, Any] | None = None
+        self._handlers: dict[int, Any] = {}
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._handlers[sig] = signal.signal(sig, self._on_signal)
+
+    # -- signals: never in the middle of a write -------------------------------------------
+
+    def _on_signal(self, signum: int, frame: Any) -> None:
+        if self._writing:
+            self._held = (signum, frame)
+            return
+        self._deliver(signum, frame)
+
+    def _deliver(self, signum: int, frame: Any) -> None:
+        """What the handler in place before this Recorder would have done."""
+        prev = self._handlers.get(signum, signal.SIG_DFL)
+        if callable(prev):
+            prev(signum, frame)
+        elif prev == signal.SIG_DFL:
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+
+    def _done_writing(self) -> None:
+        self._writing = False
+        if self._held is not None:
+            held, self._held = self._held, None
+            self._deliver(*held)
+
+    def _restore_handlers(self) -> None:
+        for sig, prev in self._handlers.items():
+            try:
+                if signal.getsignal(sig) == self._on_signal:
+                    signal.signal(sig, prev if prev is not None else signal.SIG_DFL)
+            except (ValueError, TypeError):  # pragma: no cover - not the main thread any more
+                pass
+        self._handlers = {}
 
     def _channel(self, key: str, kind: type) -> int:
         sid = self._schemas.get(kind)
@@ -96,13 +146,18 @@ class Recorder:
         return cid
 
     def write(self, key: str, t_s: float, msg: msgspec.Struct) -> None:
-        cid = self._channels.get(key)
-        if cid is None:
-            cid = self._channel(key, type(msg))
         ns = int(t_s * 1e9)
-        seq = self._seq[key] = self._seq[key] + 1
-        self.counts[key] += 1
-        self._writer.add_message(cid, ns, self._enc.encode(msg), ns, seq)
+        data = self._enc.encode(msg)
+        self._writing = True
+        try:
+            cid = self._channels.get(key)
+            if cid is None:
+                cid = self._channel(key, type(msg))
+            seq = self._seq[key] = self._seq[key] + 1
+            self.counts[key] += 1
+            self._writer.add_message(cid, ns, data, ns, seq)
+        finally:
+            self._done_writing()
 
     def maybe_flush(self) -> None:
         """Flush the file if `flush_every_s` of wall time has passed (call it now and then)."""
@@ -115,10 +170,20 @@ class Recorder:
         if self.closed:
             return
         self.closed = True
+        self._writing = True  # a signal now waits for the footer
         try:
-            self._writer.finish()
+            try:
+                self._writer.finish()
+            finally:
+                self._file.close()
         finally:
-            self._file.close()
+            handlers = self._handlers
+            self._restore_handlers()
+            self._handlers = handlers  # (for a held signal's delivery)
+            try:
+                self._done_writing()
+            finally:
+                self._handlers = {}
 
     def __enter__(self) -> Recorder:
         return self

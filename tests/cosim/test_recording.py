@@ -153,3 +153,60 @@ def test_export_csv_one_file_per_type(tmp_path, capsys):
         n: c for n, c in export_csv(rec, tmp_path / "again2").items()
     }
     assert main(["export", str(tmp_path / "nope.mcap"), "--csv", str(out)]) == 2
+
+
+_WRITER = """
+import signal
+import sys
+from cosim.messages import LeverState
+
+def on_term(signum, frame):  # as `cosim run` does
+    raise KeyboardInterrupt
+
+signal.signal(signal.SIGTERM, on_term)
+from cosim.recording import Recorder
+rec = Recorder(sys.argv[1], chunk_size=16 * 1024)
+st = LeverState(position_m=0.05, velocity_m_s=0.0, force_meas_N=1.0, force_ref_N=2.0,
+                motor_force_N=3.0)
+print("ready", flush=True)
+i = 0
+try:
+    while True:
+        rec.write("k/lever/state", i * 0.01, st)
+        i += 1
+except KeyboardInterrupt:
+    rec.close()
+    sys.exit(130)
+"""
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_in_the_middle_of_writing_never_breaks_a_chunk(tmp_path, sig):
+    """A writer that does nothing but write, interrupted at random moments: every file's
+    footer counts exactly the messages a reader finds (before the Recorder held signals
+    during a write, the interrupt could land inside the MCAP writer and break a chunk)."""
+    import random
+
+    rng = random.Random(7)
+    for i in range(6):
+        path = tmp_path / f"r{i}.mcap"
+        proc = subprocess.Popen(
+            [sys.executable, "-c", _WRITER, str(path)],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+        )
+        try:
+            assert proc.stdout.readline().strip() == b"ready"
+            time.sleep(rng.uniform(0.05, 0.3))
+            proc.send_signal(sig)
+            _, err = proc.communicate(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+        assert proc.returncode == 130, err
+        with open(path, "rb") as f:
+            summary = make_reader(f).get_summary()
+        assert summary is not None
+        n = summary.statistics.message_count
+        assert n > 100 and len(list(read_recording(path))) == n
