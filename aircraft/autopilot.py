@@ -159,7 +159,8 @@ def _clip(x: float, lo: float, hi: float) -> float:
 
 
 def _asin_ratio(num: float, den: float) -> float:
-    return math.asin(_clip(num / max(den, 1.0), -0.9, 0.9))
+    r = num / (1.0 if den < 1.0 else den)  # max(den, 1.0)
+    return math.asin(-0.9 if r < -0.9 else 0.9 if r > 0.9 else r)
 
 
 class Autopilot:
@@ -348,8 +349,11 @@ class Autopilot:
             target = p.altitude_m if p.altitude_m is not None else self._alt0_m
             gamma = self._alt_gamma(s, target, 4.0)
         # protections: below the low speed trade height for speed, above the high speed the reverse
-        gamma = min(gamma, g.protect_gain_rad_per_m_s * (s.cas_m_s - self._v_low()))
-        return max(gamma, g.protect_gain_rad_per_m_s * (s.cas_m_s - g.protect_high_cas_m_s))
+        low = g.protect_gain_rad_per_m_s * (s.cas_m_s - self._v_low_m_s)
+        if low < gamma:
+            gamma = low
+        high = g.protect_gain_rad_per_m_s * (s.cas_m_s - g.protect_high_cas_m_s)
+        return high if high > gamma else gamma
 
     # --- the step ---------------------------------------------------------------------------
 
@@ -396,26 +400,32 @@ class Autopilot:
         else:
             gamma_cmd = self._gamma_command(s, dt)
             gamma = _asin_ratio(s.climb_m_s, s.tas_m_s)
-            self._i_gamma = _clip(
-                self._i_gamma + g.gamma_I * (gamma_cmd - gamma) * dt,
-                g.theta_min_rad,
-                g.theta_max_rad,
-            )
-            theta_cmd = self._i_gamma + g.gamma_P * (gamma_cmd - gamma)
+            i_gamma = self._i_gamma + g.gamma_I * (gamma_cmd - gamma) * dt
+            lo, hi = g.theta_min_rad, g.theta_max_rad
+            self._i_gamma = i_gamma = lo if i_gamma < lo else hi if i_gamma > hi else i_gamma
+            theta_cmd = i_gamma + g.gamma_P * (gamma_cmd - gamma)
             if p.kind == "takeoff":
                 # just airborne: no more than the rotation attitude until the speed builds
                 theta_cmd = min(theta_cmd, g.rotate_pitch_rad + 0.04)
-            # lateral: heading -> bank -> aileron; yaw damper on the rudder
+            # lateral: heading -> bank -> aileron; yaw damper on the rudder (the clips written
+            # out: this runs every JSBSim step)
             err = _wrap_pi(psi_t - s.psi_rad)
             # less bank near the low-speed protection (the load factor raises the stall speed)
-            bank_max = g.bank_max_rad * _clip(0.4 + (s.cas_m_s - self._v_low()) / 10.0, 0.4, 1.0)
-            phi_cmd = _clip(g.heading_P * err, -bank_max, bank_max)
-            self._i_roll = _clip(self._i_roll + g.bank_I * (phi_cmd - s.phi_rad) * dt, -0.3, 0.3)
-            c.aileron_norm = _clip(
-                g.bank_P * (phi_cmd - s.phi_rad) + self._i_roll - g.roll_D * s.p_rad_s, -1.0, 1.0
-            )
-            r_turn = G_M_S2 * math.tan(s.phi_rad) * a
-            c.rudder_norm = _clip(g.yaw_damper * (s.r_rad_s - r_turn), -1.0, 1.0)
+            f = 0.4 + (s.cas_m_s - self._v_low_m_s) / 10.0
+            bank_max = g.bank_max_rad * (0.4 if f < 0.4 else 1.0 if f > 1.0 else f)
+            phi_cmd = g.heading_P * err
+            if phi_cmd < -bank_max:
+                phi_cmd = -bank_max
+            elif phi_cmd > bank_max:
+                phi_cmd = bank_max
+            phi = s.phi_rad
+            i_roll = self._i_roll + g.bank_I * (phi_cmd - phi) * dt
+            self._i_roll = i_roll = -0.3 if i_roll < -0.3 else 0.3 if i_roll > 0.3 else i_roll
+            u = g.bank_P * (phi_cmd - phi) + i_roll - g.roll_D * s.p_rad_s
+            c.aileron_norm = -1.0 if u < -1.0 else 1.0 if u > 1.0 else u
+            r_turn = G_M_S2 * math.tan(phi) * a
+            u = g.yaw_damper * (s.r_rad_s - r_turn)
+            c.rudder_norm = -1.0 if u < -1.0 else 1.0 if u > 1.0 else u
             c.steer_norm = 0.0
         c.elevator_norm = self._pitch_loop(s, theta_cmd, dt)
         return c

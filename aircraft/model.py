@@ -296,8 +296,8 @@ class Aircraft:
             p = 0.0
         m = self.motor
         omega = self._get[19]() * (2.0 * math.pi / 60.0)  # propeller rpm
-        p_max = m.max_torque_N_m * (omega if omega > 1.0 else 1.0)
-        if p_max > m.rating_W:
+        p_max = m.max_torque_N_m * (1.0 if omega < 1.0 else omega)  # max(omega, 1.0)
+        if not p_max < m.rating_W:  # min(rating, p_max)
             p_max = m.rating_W
         self.torque_limited = p > p_max
         if p > p_max:

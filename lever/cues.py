@@ -208,7 +208,7 @@ class CueLogic:
         powera = pt.powera_W
         if powera >= self._max_power_W:
             return None
-        return self.lever_map.position_m(powera if powera > 0.0 else 0.0)
+        return self.lever_map.position_m(0.0 if powera < 0.0 else powera)  # max(powera, 0)
 
     def regen_border_m(self) -> float:
         return self._regen_end_m

@@ -64,12 +64,17 @@ def cell_ocv_V(soc_norm: float) -> float:
     return t[i] + (t[i + 1] - t[i]) * (s - i)
 
 
+_OCV_N = len(_OCV_TABLE) - 1
+
+
 def cell_energy_V(soc_norm: float) -> float:
     """Integral of the cell OCV from SoC 0 to `soc_norm` (V): times capacity in A s gives joules."""
     t = _OCV_TABLE
-    n = len(t) - 1
-    s = min(max(soc_norm, 0.0), 1.0) * n
-    i = min(int(s), n - 1)
+    n = _OCV_N
+    s = (0.0 if soc_norm < 0.0 else 1.0 if soc_norm > 1.0 else soc_norm) * n
+    i = int(s)
+    if i > n - 1:
+        i = n - 1
     f = s - i
     # exact integral of the linear piece from grid point i to i + f
     return _OCV_INTEGRAL[i] + (t[i] * f + 0.5 * (t[i + 1] - t[i]) * f * f) / n
