@@ -316,7 +316,8 @@ class Autopilot:
         return _clip(g.speed_P_rad_per_m_s * err + self._i_speed, lo, hi)
 
     def _alt_gamma(self, s: Sensors, target_m: float, vz_max: float) -> float:
-        vz = _clip(self.gains.alt_P_per_s * (target_m - s.alt_m), -vz_max, vz_max)
+        vz = self.gains.alt_P_per_s * (target_m - s.alt_m)
+        vz = -vz_max if vz < -vz_max else vz_max if vz > vz_max else vz
         return _asin_ratio(vz, s.tas_m_s)
 
     def _v_low(self) -> float:
@@ -376,7 +377,8 @@ class Autopilot:
         if p.kind == "landing":
             return self._landing(s, dt, c)
         psi_t = self._heading_target(s)
-        a = 1.0 / max(s.tas_m_s, 1.0)
+        tas = s.tas_m_s
+        a = 1.0 / (1.0 if tas < 1.0 else tas)  # max(tas, 1)
 
         if p.kind == "takeoff" and not self._airborne:
             # ground roll and rotation: steer on the centreline, wings level

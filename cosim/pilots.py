@@ -108,14 +108,22 @@ class ScriptedPilot:
         demand = self.demand_W(self._phase, t_s - self._phase_t0_s)
         if demand is not None:
             self._demand_W = demand
-        dt = 0.0 if self._last_t_s is None else max(t_s - self._last_t_s, 0.0)
+        dt = 0.0 if self._last_t_s is None else t_s - self._last_t_s
+        if dt < 0.0:  # max(dt, 0)
+            dt = 0.0
         self._last_t_s = t_s
         if self._demand_W is None:
             return self._intent_m
         target = self.lever_map.position_m(self._demand_W)
         step = self.hand_speed_m_s * dt
         aim = self._aim_m
-        aim = min(target, aim + step) if target > aim else max(target, aim - step)
+        # towards the target at the hand's speed (min/max written out: every exchange)
+        if target > aim:
+            u = aim + step
+            aim = u if u < target else target
+        else:
+            u = aim - step
+            aim = u if u > target else target
         self._aim_m = aim
         if lever is not None:
             err = aim - lever.position_m
@@ -124,7 +132,8 @@ class ScriptedPilot:
                 if err * push < 0.0:
                     push = 0.0  # the lever passed the aim: stop pushing the old way (no windup)
                 push += self.correct_gain_1_s * err * dt
-                self._push_m = min(max(push, -self.max_push_m), self.max_push_m)
+                lim = self.max_push_m
+                self._push_m = -lim if push < -lim else lim if push > lim else push
             else:
                 # there: relax the push, friction holds the lever (no hunting in stick-slip)
                 if dt != self._decay_dt:

@@ -37,7 +37,11 @@ class PowerLeverMap:
 
     def demand_W(self, position_m: float) -> float:
         """Power demand for a lever position (clamped to the stroke)."""
-        x = min(max(position_m, 0.0), self.stroke_m)
+        x = position_m  # min(max(position_m, 0), stroke), written out (called every exchange)
+        if x < 0.0:
+            x = 0.0
+        if self.stroke_m < x:
+            x = self.stroke_m
         if x < self.regen_end_m:
             return -self.max_regen_W * (1.0 - x / self.regen_end_m)
         return self.max_power_W * (x - self.regen_end_m) / (self.stroke_m - self.regen_end_m)
@@ -49,5 +53,7 @@ class PowerLeverMap:
                 return self.regen_end_m
             frac = min(-demand_W / self.max_regen_W, 1.0)
             return self.regen_end_m * (1.0 - frac)
-        frac = min(demand_W / self.max_power_W, 1.0)
+        frac = demand_W / self.max_power_W
+        if frac > 1.0:  # min(frac, 1)
+            frac = 1.0
         return self.regen_end_m + frac * (self.stroke_m - self.regen_end_m)
