@@ -199,6 +199,9 @@ def run_mission(
     on_start: Callable[[dict[str, Any]], None] | None = None,
     quiet: bool = True,
     listen: str | None = None,
+    connect: tuple[str, ...] = (),
+    lease_ms: int | None = None,
+    zenoh_config: str | None = None,
 ) -> MissionResult:
     """Fly `scenario` (a Scenario, a file, a built-in name, None = the default mission).
 
@@ -210,7 +213,10 @@ def run_mission(
     run_mission closes it at the end).
     `on_start(info)` gets the web URL and the ports once everything is up. `listen` is the
     host's Zenoh endpoint in the bus modes (default: tcp/127.0.0.1:7447 in real time when it
-    is free, else any free loopback port).
+    is free, else any free loopback port). `connect` (endpoints of other machines' peers or a
+    router), `lease_ms` (the link lease, also given to the lever controller) and
+    `zenoh_config` (a Zenoh JSON5 file as the base) complete the host's bus configuration
+    (cosim.bus.BusConfig).
     """
     if mode not in MODES:
         raise UserError(f"unknown mode {mode!r}: one of {', '.join(MODES)}")
@@ -239,6 +245,11 @@ def run_mission(
     interrupted = False
     try:
         if link is None:
+            host.bus_options = {
+                "connect": tuple(connect),
+                "lease_ms": lease_ms,
+                "config_file": zenoh_config,
+            }
             link = host.open_link(mode, web, web_port, procs, quiet, listen)
         host.link = link
         if record is not None:
@@ -325,6 +336,8 @@ class _Host:
         self.stop_requested = False
         self.restart: Scenario | None = None
         self.own_pilot = False
+        self.bus_options: dict[str, Any] = {}
+        """connect, lease_ms, config_file of the host's BusConfig (run_mission's arguments)."""
         self.base_tick = 0
         """Ticks flown by earlier runs of this host (a reset continues the clock)."""
         self.end_tick = 0
@@ -370,15 +383,16 @@ class _Host:
         # real lever started by hand finds the run; otherwise (a second run) any free port
         port = DEFAULT_PORT if mode == "realtime" and _port_free(DEFAULT_PORT) else _free_port()
         endpoint = listen or f"tcp/127.0.0.1:{port}"
+        opts = self.bus_options
         try:
-            self.bus = open_bus(BusConfig(run=self.run_id, listen=(endpoint,)))
+            self.bus = open_bus(BusConfig(run=self.run_id, listen=(endpoint,), **opts))
         except UserError:
             raise
         except Exception as exc:  # taken in the meantime: any free port
             if listen:
                 raise UserError(f"--listen {listen}: cannot listen there ({exc})") from None
             endpoint = f"tcp/127.0.0.1:{_free_port()}"
-            self.bus = open_bus(BusConfig(run=self.run_id, listen=(endpoint,)))
+            self.bus = open_bus(BusConfig(run=self.run_id, listen=(endpoint,), **opts))
         link = (
             LockstepLink(self.bus, publish_powertrain=True)
             if mode == "lockstep"
@@ -405,6 +419,8 @@ class _Host:
         ]
         if mode == "realtime" and self.speed != 1.0:
             cmd += ["--speed", repr(self.speed)]
+        if opts.get("lease_ms") is not None:
+            cmd += ["--lease", str(opts["lease_ms"])]
         if self.sc.pilot == "external":
             cmd += ["--device", "external"]  # a real lever on the bus renders the scenes
         procs.append(_spawn(cmd, "the lever controller (cosim lever)", quiet))

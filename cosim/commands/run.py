@@ -55,6 +55,29 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="the host's Zenoh endpoint in lockstep/realtime (default tcp/127.0.0.1:7447 when "
         "free, else any free loopback port); a lever device or `cosim web` connects there",
     )
+    p.add_argument(
+        "--connect",
+        action="append",
+        metavar="ENDPOINT",
+        default=None,
+        help="a Zenoh endpoint the host connects to (repeatable): another machine's peer or a "
+        "router (`python -m cosim.bus`), for a lever or a view on another machine",
+    )
+    p.add_argument(
+        "--lease",
+        type=int,
+        metavar="MS",
+        default=None,
+        help="Zenoh link lease in ms for the host and its lever controller (default 500): a "
+        "hung peer is dropped after this long",
+    )
+    p.add_argument(
+        "--config",
+        metavar="FILE",
+        default=None,
+        help="a Zenoh JSON5 config file as the host's base (e.g. docs/zenoh-lab.json5); the "
+        "options above still apply; the environment variable COSIM_ZENOH_CONFIG does the same",
+    )
     p.set_defaults(func=run)
 
 
@@ -105,6 +128,9 @@ def run(args: argparse.Namespace) -> int:
             max_time_s=args.max_time,
             on_start=started,
             listen=args.listen,
+            connect=tuple(args.connect or ()),
+            lease_ms=args.lease,
+            zenoh_config=args.config,
         )
     except MissionInterrupted as exc:
         where = exc.result.recording

@@ -85,6 +85,9 @@ def test_run_starts_the_web_view_and_prints_its_url(tmp_path):
         (["--speed", "0"], "--speed"),
         (["--max-time", "-1"], "--max-time"),
         (["--mode", "in-process", "--record", "/proc/nope/x.mcap", "--max-time", "1"], "recording"),
+        (["--mode", "lockstep", "--no-record", "--connect", "nowhere"], "nowhere"),
+        (["--mode", "lockstep", "--no-record", "--lease", "1"], "lease"),
+        (["--mode", "lockstep", "--no-record", "--config", "/nope.json5"], "/nope.json5"),
     ],
 )
 def test_bad_options_exit_2(capsys, args, what):
@@ -96,3 +99,35 @@ def test_unknown_scenario_names_the_built_ins(capsys):
     assert main(["run", "nosuch", "--no-web"]) == 2
     err = capsys.readouterr().err
     assert "nosuch" in err and "default" in err and "short" in err
+
+
+def test_the_host_joins_a_router_with_connect_and_lease():
+    """`cosim run --connect` (a router, as a lab network would use) and `--lease`: a client
+    of the router, never linked to the host directly, sees the run's aircraft states."""
+    from cosim import bus
+    from cosim.messages import AircraftState
+
+    router_ep = f"tcp/127.0.0.1:{free_port()}"
+    with (
+        bus.open_bus(bus.BusConfig(mode="router", listen=(router_ep,))),
+        bus.open_bus(bus.BusConfig(mode="client", connect=(router_ep,))) as obs,
+    ):
+        seen = obs.subscriber(obs.keys.aircraft, AircraftState, queue_size=4096)
+        out = subprocess.run(
+            [
+                sys.executable, "-m", "cosim", "run", "short", "--mode", "lockstep",
+                "--no-record", "--json", "--max-time", "20", "--connect", router_ep,
+                "--lease", "800",
+            ],
+            capture_output=True,
+            timeout=240,
+        )  # fmt: skip
+        assert out.returncode == 0, out.stderr.decode()
+        summary = json.loads(out.stdout.decode().strip().splitlines()[-1])
+        assert summary["sim_time_s"] == pytest.approx(20.0)
+        assert summary["bus"]["peer_losses"] == 0
+        # 30 Hz over 20 s of simulated time, less the few before the subscription matched
+        n = 0
+        while seen.get(0.5) is not None:
+            n += 1
+        assert 500 <= n <= 601, n
