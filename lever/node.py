@@ -45,6 +45,7 @@ from cosim.links import (
     restore_priority,
 )
 from cosim.messages import (
+    Command,
     HapticScene,
     LeverReply,
     LeverState,
@@ -122,6 +123,27 @@ def make_sim_controller(
     )
 
 
+class SpeedClock:
+    """Simulated seconds on the wall clock at a speed factor that may change: t = t0 + (wall -
+    wall0) x speed, re-anchored at each change (a product `monotonic() * speed` would jump)."""
+
+    def __init__(self, speed: float = 1.0) -> None:
+        self._anchor = (0.0, time.monotonic(), float(speed))
+
+    @property
+    def speed(self) -> float:
+        return self._anchor[2]
+
+    def __call__(self) -> float:
+        t0, wall0, speed = self._anchor  # one tuple: read whole by any thread
+        return t0 + (time.monotonic() - wall0) * speed
+
+    def set_speed(self, speed: float) -> None:
+        t0, wall0, old = self._anchor
+        now = time.monotonic()
+        self._anchor = (t0 + (now - wall0) * old, now, float(speed))
+
+
 class LeverNode:
     """The lever controller process's body; `run(stop)` until `stop` is set.
 
@@ -160,6 +182,9 @@ class LeverNode:
         self._free_t_s = 0.0
         self._faded = False
         self.pacer: Pacer | None = None
+        self.clock = SpeedClock(self.p.speed)
+        """Real time: the simulated clock of the device's scene watchdog."""
+        self.speed_changes = 0
         self._scene = bus.publisher(k.scene, HapticScene)
         self.host_watch = bus.watch("host", on_change=self._on_host)
         if self.p.device == "sim":
@@ -183,14 +208,14 @@ class LeverNode:
             self.cues = CueLogic()
             self._reqs = bus.subscriber(k.step, LeverStep, ring=4)
             self._dev_states = bus.subscriber(k.state, LeverState, ring=4)
+            # the run's speed factor follows the host's (the web view's speed choice, cmd/speed)
+            self._speed_new: float | None = None
+            self._speed_cmds = bus.subscriber(k.cmd("speed"), Command, callback=self._on_speed)
             if self.p.device == "sim":
                 from lever.protocol_device import ProtocolDevice, sim_info
 
                 sim = self._device_factory()
-                speed = self.p.speed
-                self.protocol_device = ProtocolDevice(
-                    bus, sim, sim_info(sim), clock=lambda: time.monotonic() * speed
-                )
+                self.protocol_device = ProtocolDevice(bus, sim, sim_info(sim), clock=self.clock)
         bus.token("lever")
 
     def _new_controller(self) -> LeverController:
@@ -208,6 +233,21 @@ class LeverNode:
             self._host_alive.clear()
             self.host_lost_count += 1
             log.warning("lost the host (%s): fading the lever to neutral", key)
+
+    def _on_speed(self, cmd: Command, key: str) -> None:
+        """cmd/speed (real time): the host's new speed factor, as the host checks it."""
+        try:
+            speed = float(cmd.value)
+        except ValueError:
+            speed = float("nan")
+        if not 0.01 <= speed <= 1000.0:
+            self.bus.stats.rejected(key, f"speed {cmd.value!r}: not in [0.01, 1000]")
+            return
+        self._speed_new = speed
+
+    @property
+    def speed(self) -> float:
+        return self.clock.speed
 
     # ------------------------------------------------------------------------- the loops
 
@@ -288,17 +328,29 @@ class LeverNode:
         state period): two busy-waiting threads in one process would fight for the GIL."""
         dev = self.protocol_device
         if dev is not None:
-            period_s = dev.ticks_per_step / TICK_HZ / self.p.speed
+            period1_s = dev.ticks_per_step / TICK_HZ  # at speed 1
             cue_every = max(1, round(self.p.exchange_ticks / dev.ticks_per_step))
         else:
-            period_s = self._dt_s / self.p.speed
+            period1_s = self._dt_s
             cue_every = 1
         self.priority = raise_priority(realtime=self.p.rt_priority, others_rr=self.p.rt_priority)
-        self.pacer = pacer = Pacer(period_s)
+        self.pacer = pacer = Pacer(period1_s / self.speed)
+        # slower than real time, the host's requests come further apart: the same number of
+        # missed exchanges means a longer wait
+        host_timeout_s = self.p.host_timeout_s / min(self.speed, 1.0)
         i = 0
         try:
             while not done():
                 pacer.wait()
+                if self._speed_new is not None:
+                    speed, self._speed_new = self._speed_new, None
+                    if speed != self.speed:
+                        self.clock.set_speed(speed)
+                        pacer.period_s = period1_s / speed
+                        pacer.reset()
+                        host_timeout_s = self.p.host_timeout_s / min(speed, 1.0)
+                        self.speed_changes += 1
+                        log.info("speed factor %g (cmd/speed)", speed)
                 if i % cue_every == 0:
                     self._reqs.latest()
                     req = self._reqs.last
@@ -306,7 +358,7 @@ class LeverNode:
                     host_ok = (
                         req is not None
                         and age is not None
-                        and age <= self.p.host_timeout_s
+                        and age <= host_timeout_s
                         and self._host_alive.is_set()
                     )
                     self._external_step(req if host_ok else None)
@@ -355,6 +407,8 @@ class LeverNode:
             "resets": self.resets,
             "host_lost_count": self.host_lost_count,
             "host_alive": self._host_alive.is_set(),
+            "speed": self.speed,
+            "speed_changes": self.speed_changes,
             "priority": getattr(self, "priority", ""),
             "bus": self.bus.stats.snapshot(),
             "peak_rss_MiB": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),

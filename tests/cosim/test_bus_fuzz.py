@@ -15,7 +15,14 @@ import pytest
 from cosim import messages
 from cosim.bus import BusConfig, open_bus
 from cosim.links import LockstepLink, RealtimeLink
-from cosim.messages import HapticScene, LeverIntent, LeverReply, LeverState, LeverStep
+from cosim.messages import (
+    Command,
+    HapticScene,
+    LeverIntent,
+    LeverReply,
+    LeverState,
+    LeverStep,
+)
 from tests.conftest import free_port
 from tests.cosim.busutil import LEVER_UP_S, intent, lever_process, powertrain, wait_for
 
@@ -34,6 +41,7 @@ EXAMPLES: dict[type, msgspec.Struct] = {
     LeverIntent: LeverIntent(position_m=0.05),
     LeverStep: LeverStep(step=3, powertrain=powertrain(0.03), intent=intent(0.03)),
     LeverReply: LeverReply(step=3, scene=HapticScene(), state=_state()),
+    Command: Command(name="speed", value="2"),
 }
 
 
@@ -160,8 +168,16 @@ def test_lever_side_survives_and_counts_every_bad_payload(mode):
     with open_bus(BusConfig(run="fz", listen=(ep,))) as bus:
         k = bus.keys
         targets: dict[str, type] = {k.step: LeverStep}
-        if mode == "realtime":  # the cue logic reads lever/state, the device scene and intent
-            targets.update({k.state: LeverState, k.scene: HapticScene, k.intent: LeverIntent})
+        if mode == "realtime":  # the cue logic reads lever/state and cmd/speed, the device
+            # the scene and the intent
+            targets.update(
+                {
+                    k.state: LeverState,
+                    k.scene: HapticScene,
+                    k.intent: LeverIntent,
+                    k.cmd("speed"): Command,
+                }
+            )
         with lever_process(ep, "fz", "--mode", mode, "--json") as proc:
             watch = bus.watch("lever")
             assert watch.wait_alive(LEVER_UP_S)
@@ -218,3 +234,41 @@ def test_web_view_process_side_survives_and_counts_every_bad_payload():
             assert ok and bus.stats.get(key).rejected == N, (key, bus.stats.snapshot()["keys"])
         link.sync_stats()
         link.close()
+
+
+def test_the_mission_host_process_survives_and_counts_every_bad_payload():
+    """`cosim run` itself (a real-time host with its lever controller): 1,000 bad payloads on
+    each key only the host reads, run control (cmd/*) and the virtual lever's intent; the run
+    flies on to its end and its summary counts every one under its key."""
+    import subprocess
+    import sys
+
+    port = free_port()
+    ep = f"tcp/127.0.0.1:{port}"
+    proc = subprocess.Popen(
+        [
+            sys.executable, "-m", "cosim", "run", "short", "--mode", "realtime", "--speed", "4",
+            "--no-web", "--no-record", "--json", "--max-time", "40", "--listen", ep,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )  # fmt: skip
+    try:
+        with open_bus(BusConfig(run="default", connect=(ep,))) as watch_bus:
+            # the host reads run control once its lever controller is up
+            assert watch_bus.watch("host").wait_alive(60.0)
+            assert watch_bus.watch("lever").wait_alive(60.0)
+            k = watch_bus.keys
+        targets = {k.cmd("pause"): Command, k.cmd("speed"): Command, k.intent: LeverIntent}
+        _attack(ep, "default", targets, seed=60)
+        out, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err.decode()
+    summary = json.loads(out.decode().strip().splitlines()[-1])
+    per_key = summary["bus"]["messages"]["keys"]
+    for key in targets:
+        assert per_key[key]["rejected"] == N, (key, per_key.get(key))
+    assert summary["sim_time_s"] == pytest.approx(40.0)

@@ -166,3 +166,45 @@ def test_realtime_cue_logic_drives_an_external_device(host):
         last = scenes[-1]
         assert last.friction is None and last.bumps == () and last.return_force is None
         assert scenes[-2].return_force is not None  # exactly one neutral scene
+
+
+def test_speed_clock_is_continuous_across_a_change():
+    from lever.node import SpeedClock
+
+    clock = SpeedClock(2.0)
+    time.sleep(0.05)
+    before = clock()
+    clock.set_speed(10.0)
+    after = clock()
+    assert 0.09 <= before <= after < before + 0.01  # no jump: only 10x the little time since
+    time.sleep(0.05)
+    assert clock() - after == pytest.approx(0.5, abs=0.1)
+    assert clock.speed == 10.0
+
+
+def test_realtime_lever_follows_the_hosts_speed_factor(host):
+    """cmd/speed (the web view's speed choice, which the host obeys) paces the lever node as
+    well: its loop period and its device's clock; a value the host would refuse is counted."""
+    from cosim.messages import Command
+
+    ep, bus = host
+    bus.token("host")
+    with _Running(ep, NodeParams(mode="realtime", device="sim")) as node:
+        assert bus.watch("lever").wait_alive(LEVER_UP_S)
+        assert wait_for(lambda: node.pacer is not None, 10.0)
+        period1 = node.pacer.period_s
+        cmd = bus.publisher(bus.keys.cmd("speed"), Command, reliable=True)
+        assert cmd.wait_matching(10.0)
+        cmd.put(Command(name="speed", value="4"))
+        assert wait_for(lambda: node.speed == 4.0, 10.0)
+        assert node.pacer.period_s == pytest.approx(period1 / 4)
+        ticks0, t0 = node.protocol_device.tick, time.monotonic()
+        time.sleep(0.5)
+        # the device now runs four times as fast as the wall clock (less a stall or two)
+        rate = (node.protocol_device.tick - ticks0) / 10_000 / (time.monotonic() - t0)
+        assert 2.5 < rate <= 4.2, rate
+        for bad in ("fast", "0", "1e9"):
+            cmd.put(Command(name="speed", value=bad))
+        key = bus.keys.cmd("speed")
+        assert wait_for(lambda: node.bus.stats.get(key).rejected == 3, 10.0)
+        assert node.speed == 4.0 and node.speed_changes == 1
