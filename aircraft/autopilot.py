@@ -411,7 +411,7 @@ class Autopilot:
                 theta_cmd = min(theta_cmd, g.rotate_pitch_rad + 0.04)
             # lateral: heading -> bank -> aileron; yaw damper on the rudder (the clips written
             # out: this runs every JSBSim step)
-            err = _wrap_pi(psi_t - s.psi_rad)
+            err = (psi_t - s.psi_rad + math.pi) % (2.0 * math.pi) - math.pi  # _wrap_pi
             # less bank near the low-speed protection (the load factor raises the stall speed)
             f = 0.4 + (s.cas_m_s - self._v_low_m_s) / 10.0
             bank_max = g.bank_max_rad * (0.4 if f < 0.4 else 1.0 if f > 1.0 else f)

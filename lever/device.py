@@ -31,6 +31,7 @@ from lever.human import HANDS, HandParams
 __all__ = ["HANDS", "ControlParams", "DeviceParams", "HandParams", "SimLever"]
 
 GRAVITY_M_S2 = 9.80665
+_NO_TRACE = K.EMPTY_TRACE
 
 
 @dataclass(frozen=True, slots=True)
@@ -396,6 +397,10 @@ class SimLever:
         """Run `n_ticks` control periods; the hand's intended position ramps linearly from the
         last intent to `intent_m` over the chunk. `trace` (n_ticks x kernel.TRACE_COLS) records
         every tick when given."""
+        if trace is None and type(n_ticks) is int and n_ticks > 0 and intent_m - intent_m == 0.0:
+            # the common case (an exchange step), checked in one line: no trace, a finite intent
+            K.run_ticks(self._s, self._p, self._rng, n_ticks, self._s[K.S_XI], intent_m, _NO_TRACE)
+            return
         if not isinstance(n_ticks, (int, np.integer)) or n_ticks < 0:
             raise UserError(f"invalid n_ticks={n_ticks!r}: must be an integer >= 0")
         if not math.isfinite(intent_m):
