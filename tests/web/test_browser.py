@@ -29,6 +29,19 @@ pytestmark = [pytest.mark.browser, pytest.mark.bus]
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 ROOT = Path(__file__).resolve().parents[2]
 SCREENSHOT = ROOT / "docs" / "screenshot.png"
+_PLOTS_DRAWN = """() => {
+  const canvases = [...document.querySelectorAll('.uplot canvas')];
+  if (canvases.length === 0) return false;
+  return canvases.every((c) => {
+    const g = c.getContext('2d');
+    if (!g || c.width === 0 || c.height === 0) return false;
+    const d = g.getImageData(0, 0, c.width, c.height).data;
+    let ink = 0;
+    for (let i = 3; i < d.length; i += 64) if (d[i] > 0) ink++;
+    return ink > 50;
+  });
+}"""
+"""True when every uPlot canvas on the page has drawn something (its axes, its lines)."""
 FLAGS = [
     "--no-sandbox",
     "--disable-gpu",
@@ -241,6 +254,11 @@ def test_failure_click_reaches_the_host_and_the_screenshot(live):
     if close.count():
         close.first.click()  # viser's "software WebGL" notice
     time.sleep(2.0)
+    # on a loaded machine the plots may not have drawn yet: wait (at most 20 s, no failure)
+    # until every plot canvas has some ink, so that the README shows them
+    deadline = time.monotonic() + 20.0
+    while time.monotonic() < deadline and not page.evaluate(_PLOTS_DRAWN):
+        time.sleep(0.25)
     SCREENSHOT.parent.mkdir(exist_ok=True)
     page.screenshot(path=str(SCREENSHOT))
     assert SCREENSHOT.stat().st_size > 20_000
