@@ -218,16 +218,18 @@ class Aircraft:
             n[k].get_double_value
             for k in (
                 "cas", "tas", "vg", "alt", "agl", "hdot", "theta", "phi", "psi", "alpha", "beta",
-                "p", "q", "r", "lat", "lon", "wow0", "wow1", "wow2", "rpm",
+                "p", "q", "r", "lat", "lon", "wow0", "wow1", "wow2",
             )
         )  # fmt: skip
         self._set = tuple(
             n[k].set_double_value
             for k in (
                 "elevator", "aileron", "rudder", "steer", "flaps", "brake_l", "brake_r",
-                "throttle", "regen",
             )
         )  # fmt: skip
+        self._get_rpm = n["rpm"].get_double_value
+        self._set_throttle = n["throttle"].set_double_value
+        self._set_regen = n["regen"].set_double_value
         self._get_structure = tuple(x.get_double_value for x in self._structure)
         af = self.airfield
         self._ref_lat_deg = af.ref_lat_deg
@@ -244,7 +246,7 @@ class Aircraft:
 
     def _read(self) -> Sensors:
         (cas, tas, vg, alt, agl, hdot, theta, phi, psi, alpha, beta, p, q, r, lat, lon,
-         wow0, wow1, wow2, _rpm) = self._get  # fmt: skip
+         wow0, wow1, wow2) = self._get  # fmt: skip
         s = self._sensors
         s.t_s = self._steps * self.dt_s
         s.on_ground = wow0() > 0.5 or wow1() > 0.5 or wow2() > 0.5
@@ -269,7 +271,7 @@ class Aircraft:
         return s
 
     def _apply(self, c: Controls) -> None:
-        elevator, aileron, rudder, steer, flaps, brake_l, brake_r, _thr, _regen = self._set
+        elevator, aileron, rudder, steer, flaps, brake_l, brake_r = self._set
         elevator(c.elevator_norm)
         aileron(c.aileron_norm)
         rudder(c.rudder_norm)
@@ -295,7 +297,7 @@ class Aircraft:
                 regen = -p
             p = 0.0
         m = self.motor
-        omega = self._get[19]() * (2.0 * math.pi / 60.0)  # propeller rpm
+        omega = self._get_rpm() * (2.0 * math.pi / 60.0)
         p_max = m.max_torque_N_m * (1.0 if omega < 1.0 else omega)  # max(omega, 1.0)
         if not p_max < m.rating_W:  # min(rating, p_max)
             p_max = m.rating_W
@@ -307,8 +309,8 @@ class Aircraft:
             regen = 0.0
         self.shaft_power_W = p
         self.regen_power_W = regen
-        self._set[7](p / m.rating_W)  # throttle
-        self._set[8](regen)
+        self._set_throttle(p / m.rating_W)
+        self._set_regen(regen)
         self._apply(self.autopilot.update(s, self.dt_s))
         if not self.fdm.run():
             raise UserError("aircraft: JSBSim stopped the simulation")

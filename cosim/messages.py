@@ -241,6 +241,14 @@ def encode(msg: msgspec.Struct) -> bytes:
 
 
 _checkers: dict[type, Any] = {}
+_types: list[type] = []
+"""Every struct type a generated check refers to, by index (two types may share a name)."""
+
+
+def _type_index(cls: type) -> int:
+    if cls not in _types:
+        _types.append(cls)
+    return _types.index(cls)
 
 
 def _float_expr(var: str, t: Any) -> str | None:
@@ -251,7 +259,7 @@ def _float_expr(var: str, t: Any) -> str | None:
         return f"({var} - {var} == 0.0)"  # 0.0 for a finite number, NaN for inf and NaN
     if isinstance(t, mi.StructType):
         _checker(t.cls)
-        return f"_checkers[{t.cls.__name__}]({var})"
+        return f"_checkers[_types[{_type_index(t.cls)}]]({var})"
     if isinstance(t, mi.UnionType):
         inner = [x for x in t.types if not isinstance(x, mi.NoneType)]
         if len(inner) == 1:
@@ -268,15 +276,15 @@ def _float_expr(var: str, t: Any) -> str | None:
 
 def _checker(cls: type) -> Any:
     """A function of one message of `cls`: are all its floats finite? Generated once a type,
-    straight-line code: 0.6 us for a LeverStep where a generic walk takes 3 us."""
+    straight-line code: 0.5 us for a LeverStep where the generic walk `_finite` takes 8-9 us
+    (measured on this machine)."""
     chk = _checkers.get(cls)
     if chk is None:
         _checkers[cls] = _finite  # a placeholder while the fields are walked
         info = msgspec.inspect.type_info(cls)
         exprs = [e for f in info.fields if (e := _float_expr(f"o.{f.name}", f.type)) is not None]
         src = f"def check(o):\n    return {' and '.join(exprs) or 'True'}\n"
-        scope: dict[str, Any] = {"_checkers": _checkers, "_finite": _finite}
-        scope.update({c.__name__: c for c in _checkers})
+        scope: dict[str, Any] = {"_checkers": _checkers, "_types": _types, "_finite": _finite}
         exec(compile(src, f"<finite check of {cls.__name__}>", "exec"), scope)
         chk = _checkers[cls] = scope["check"]
     return chk

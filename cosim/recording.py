@@ -129,7 +129,6 @@ class Recorder:
                     signal.signal(sig, prev if prev is not None else signal.SIG_DFL)
             except (ValueError, TypeError):  # pragma: no cover - not the main thread any more
                 pass
-        self._handlers = {}
 
     def _channel(self, key: str, kind: type) -> int:
         sid = self._schemas.get(kind)
@@ -177,13 +176,8 @@ class Recorder:
             finally:
                 self._file.close()
         finally:
-            handlers = self._handlers
             self._restore_handlers()
-            self._handlers = handlers  # (for a held signal's delivery)
-            try:
-                self._done_writing()
-            finally:
-                self._handlers = {}
+            self._done_writing()  # a signal held meanwhile goes to the handler before ours
 
     def __enter__(self) -> Recorder:
         return self

@@ -99,7 +99,6 @@ class Powertrain:
         "_isolated_J",
         "_k1",
         "_k2",
-        "_motor_p",
         "_overload_J",
         "_stored0_J",
         "_strategy",
@@ -167,7 +166,6 @@ class Powertrain:
         self._eps = p.flow_eps_W
         self._elec_rated_W = p.ice.electrical_rated_W
         m = p.motor
-        self._motor_p = m  # (read every step)
         self._windmill_k = m.windmill_cp * 0.5 * m.air_density_kg_m3 * m.disc_area_m2
         self._overload_J = 0.0
         self._isolated_J = 0.0
@@ -297,31 +295,21 @@ class Powertrain:
         eps = self._eps
         ice = self._ice
         bat = self._bat
-        bp = self.p.battery
-        soc = bat.soc_norm
         shaft = self.power_shaft_W
         b = self.battery_power_W
-        gen = self.generator_power_W
-        ice_p = ice.power_W
         return PowertrainState(
             seq=seq,
             t_s=float(t_s),
             powerd_W=self.powerd_W,
             powera_W=self.powera_W,
             power_shaft_W=shaft,
-            ice_power_W=ice_p,
-            generator_power_W=gen,
+            ice_power_W=ice.power_W,
+            generator_power_W=self.generator_power_W,
             battery_power_W=b,
             motor_power_W=self.motor_power_W,
             ice_available_W=self.ice_available_W,
-            soc_norm=soc,
-            bat_stat=(
-                "empty"
-                if soc <= bp.soc_empty_norm
-                else "low"
-                if soc <= bp.soc_low_norm
-                else "normal"
-            ),  # as the bat_stat property
+            soc_norm=bat.soc_norm,
+            bat_stat=self.bat_stat,  # type: ignore[arg-type]
             charging=b < -eps,
             regenerating=shaft < -eps,
             flow_case=self.flow_case,  # type: ignore[arg-type]
@@ -330,11 +318,7 @@ class Powertrain:
             failures=self._failures_t,
             fuel_used_kg=ice.fuel_burned_kg,
             battery_energy_J=bat.stored_J(),
-            # as the losses_W property
-            losses_W=(ice.fuel_power_W - ice_p)
-            + (ice_p - gen)
-            + (self.motor_power_W - shaft)
-            + (bat.chem_power_W - bat.power_W),
+            losses_W=self.losses_W,
             regen_available_W=self.regen_available_W,
         )
 
@@ -374,7 +358,7 @@ class Powertrain:
         ice = self._ice
         k1 = self._k1
         k2 = self._k2
-        mp = self._motor_p
+        mp = self.p.motor
         bat.limits(dt_s)
         dis_max = bat.dis_max_W
         chg_max = bat.chg_max_W
