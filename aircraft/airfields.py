@@ -12,7 +12,7 @@ import functools
 import math
 from dataclasses import dataclass, field
 
-from cosim.errors import UserError, require
+from cosim.contracts.errors import UserError, require
 
 WGS84_A_M = 6_378_137.0
 WGS84_E2 = 6.694_379_990_14e-3

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 from aircraft.airfields import Airfield, Runway
 from aircraft.plan import FlightPlan, Phase
-from cosim.errors import UserError, require
+from cosim.contracts.errors import UserError, require
 
 G_M_S2 = 9.80665
 

@@ -29,8 +29,8 @@ from aircraft.airfields import LJMB, Airfield
 from aircraft.airfields import airfield as airfield_named
 from aircraft.autopilot import Autopilot, AutopilotGains, Controls, Sensors, Touchdown
 from aircraft.plan import DEFAULT_PLAN, FlightPlan
-from cosim.errors import UserError, require
-from cosim.messages import AircraftState
+from cosim.contracts.errors import UserError, require
+from cosim.contracts.messages import AircraftState
 
 FT_M = 0.3048
 KT_M_S = 1852.0 / 3600.0

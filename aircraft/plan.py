@@ -28,7 +28,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 
 PHASES = ("takeoff", "climb", "cruise", "descent", "approach", "landing")
 

@@ -12,7 +12,7 @@ import importlib
 import sys
 
 from cosim import __version__
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 
 # Order is the order in `cosim --help`.
 COMMANDS = [

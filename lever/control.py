@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 from numba import njit
 
-from cosim.errors import require
+from cosim.contracts.errors import require
 
 
 @dataclass(frozen=True, slots=True)

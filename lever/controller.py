@@ -3,16 +3,24 @@
 Each exchange (100 Hz by default): the cue logic turns the powertrain state and the lever's
 last position into a haptic scene, the device gets the scene, runs its 10 kHz kernel for the
 step's ticks with the hand's intent, and reports its state. The same object runs inside the
-host (in-process) and inside the `cosim lever` process (over the bus).
+host (in-process) and inside the `cosim lever` process (over the bus), and `build(spec)` is the
+one place it is built, from the spec the host sends to `cosim lever`
+(cosim.contracts.spec.LeverControllerSpec).
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+import dataclasses
+from typing import Any, Protocol
 
-from cosim.clock import TICK_HZ
-from cosim.messages import HapticScene, LeverIntent, LeverState, PowertrainState
-from lever.cues import CueLogic
+from cosim.contracts.clock import TICK_HZ
+from cosim.contracts.errors import UserError
+from cosim.contracts.messages import HapticScene, LeverIntent, LeverState, PowertrainState
+from cosim.contracts.spec import LeverControllerSpec
+from lever.cues import CueLogic, CueParams
+from lever.device import SimLever
+from lever.human import HANDS
+from lever.mapping import PowerLeverMap
 
 
 class Device(Protocol):
@@ -84,3 +92,51 @@ class LeverController:
         state = self.device.state(t_s=t_s + self._dt_s, seq=self._seq, step=step)
         self.last_state = state
         return scene, state
+
+
+def _overrides(cls: Any, values: dict[str, float], what: str) -> Any:
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - names)
+    if unknown:
+        raise UserError(f"lever controller spec: unknown {what} field(s) {', '.join(unknown)}")
+    return cls(**values)
+
+
+def spec_fields(params: Any) -> dict[str, float]:
+    """The fields of a CueParams or PowerLeverMap that differ from their defaults (for a spec)."""
+    default = type(params)()
+    return {
+        f.name: getattr(params, f.name)
+        for f in dataclasses.fields(params)
+        if getattr(params, f.name) != getattr(default, f.name)
+    }
+
+
+def cue_params(spec: LeverControllerSpec) -> CueParams:
+    return _overrides(CueParams, spec.cue_params, "cue_params")
+
+
+def lever_map(spec: LeverControllerSpec) -> PowerLeverMap:
+    return _overrides(PowerLeverMap, spec.lever_map, "lever_map")
+
+
+def build_cues(spec: LeverControllerSpec) -> CueLogic:
+    """The cue logic of a spec (alone: for an external device)."""
+    return CueLogic(cue_params(spec), lever_map(spec))
+
+
+def build_device(spec: LeverControllerSpec) -> SimLever:
+    """The simulated lever of a spec: its hand, seed and initial position."""
+    if spec.hand not in HANDS:
+        raise UserError(f"unknown hand {spec.hand!r}: one of {', '.join(sorted(HANDS))}")
+    return SimLever(hand=HANDS[spec.hand], seed=spec.seed, position0_m=spec.position0_m)
+
+
+def build(spec: LeverControllerSpec, device: Device | None = None) -> LeverController:
+    """The lever controller of a spec: its cue logic in front of `device` (default: the spec's
+    simulated lever). The one factory: the host in-process and `cosim lever` both call it."""
+    return LeverController(
+        build_cues(spec),
+        device if device is not None else build_device(spec),
+        exchange_ticks=spec.exchange_ticks,
+    )

@@ -33,8 +33,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cosim.errors import require
-from cosim.messages import Bump, Friction, Graininess, HapticScene, PowertrainState, ReturnForce
+from cosim.contracts.errors import require
+from cosim.contracts.messages import (
+    Bump,
+    Friction,
+    Graininess,
+    HapticScene,
+    PowertrainState,
+    ReturnForce,
+)
 from lever.mapping import PowerLeverMap
 
 CUE_RULES: tuple[str, ...] = (

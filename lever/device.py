@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from cosim.clock import TICK_HZ
-from cosim.errors import ParameterError, UserError, require
-from cosim.messages import DeviceInfo, HapticScene, LeverState
+from cosim.contracts.clock import TICK_HZ
+from cosim.contracts.errors import ParameterError, UserError, require
+from cosim.contracts.messages import DeviceInfo, HapticScene, LeverState
 from lever import faults
 from lever import kernel as K
 from lever.control import ControlParams

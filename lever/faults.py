@@ -1,4 +1,4 @@
-"""Fault bits of a lever device, as carried in `LeverState.faults` (cosim/messages.py).
+"""Fault bits of a lever device, as carried in `LeverState.faults` (cosim/contracts/messages.py).
 
 A bit mask; 0 means healthy. The simulated device (lever/kernel.py) sets them; a real device
 sets the same bits for the same conditions (docs/lever-protocol.md documents them for builders).

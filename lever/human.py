@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from cosim.errors import require
+from cosim.contracts.errors import require
 
 COUPLINGS = ("rigid", "grip")
 

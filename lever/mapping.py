@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from cosim.errors import require
+from cosim.contracts.errors import require
 
 
 @dataclass(frozen=True, slots=True)

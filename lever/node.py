@@ -31,28 +31,30 @@ import resource
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from cosim.bus import Bus
-from cosim.clock import TICK_HZ
-from cosim.errors import UserError, require
-from cosim.links import (
-    EXCHANGE_TICKS,
+from cosim.bus.pacing import (
     Pacer,
     raise_priority,
     refresh_other_threads,
     restore_priority,
 )
-from cosim.messages import (
+from cosim.contracts.clock import TICK_HZ
+from cosim.contracts.errors import UserError, require
+from cosim.contracts.messages import (
     Command,
     HapticScene,
     LeverReply,
     LeverState,
     LeverStep,
 )
-from lever.controller import LeverController
+from cosim.contracts.spec import LeverControllerSpec
+from cosim.contracts.units import STROKE_M
+from lever.controller import LeverController, build, build_cues, build_device
 from lever.cues import CueLogic
+from lever.protocol_device import ProtocolDevice, sim_info
 
 log = logging.getLogger("cosim.lever")
 
@@ -64,18 +66,12 @@ DeviceKind = Literal["sim", "external"]
 class NodeParams:
     mode: NodeMode = "lockstep"
     device: DeviceKind = "sim"
-    hand: str = "a"
-    """Hand model of the simulated device (lever.device.HANDS key)."""
-    seed: int = 0
-    """Seed of the simulated device's noise (sensor noise, hand tremor)."""
-    position0_m: float = 0.0
-    """Where the simulated lever starts (the scenario's initial lever position)."""
-    exchange_ticks: int = EXCHANGE_TICKS
-    """Ticks of the 10 kHz kernel an exchange step (the scenario's exchange rate)."""
+    spec: LeverControllerSpec = field(default_factory=LeverControllerSpec)
+    """What the controller is built from (lever.controller.build): the host sends its own."""
     speed: float = 1.0
     """Real time: wall-clock pacing factor (2 = twice as fast as real time)."""
     rt_priority: bool = True
-    """Real time: run the paced loop in the SCHED_RR class where allowed (cosim.links.raise_priority)."""
+    """Real time: run the paced loop in the SCHED_RR class where allowed (cosim.bus.pacing.raise_priority)."""
     host_timeout_s: float = 0.05
     """Real time: no fresh request for this long = host lost: the neutral scene, then no more
     scenes (the device's watchdog covers the rest). Assumption: 5 exchange periods, long
@@ -84,13 +80,10 @@ class NodeParams:
     def __post_init__(self) -> None:
         require(self.mode in ("lockstep", "realtime"), "mode", self.mode, "lockstep or realtime")
         require(self.device in ("sim", "external"), "device", self.device, "sim or external")
-        require(0.0 <= self.position0_m <= 0.15, "position0_m", self.position0_m, "in [0, 0.15] m")
-        require(
-            isinstance(self.exchange_ticks, int) and 1 <= self.exchange_ticks <= TICK_HZ,
-            "exchange_ticks",
-            self.exchange_ticks,
-            f"an integer in [1, {TICK_HZ}]",
-        )
+        x0 = self.spec.position0_m
+        require(0.0 <= x0 <= STROKE_M, "position0_m", x0, f"in [0, {STROKE_M:g}] m")
+        n = self.spec.exchange_ticks
+        require(1 <= n <= TICK_HZ, "exchange_ticks", n, f"an integer in [1, {TICK_HZ}]")
         require(0.01 <= self.speed <= 1000.0, "speed", self.speed, "in [0.01, 1000]")
         require(
             0.0 < self.host_timeout_s <= 1.0, "host_timeout_s", self.host_timeout_s, "in (0, 1] s"
@@ -100,27 +93,6 @@ class NodeParams:
                 "--device external runs in real time only (a physical lever cannot wait for the "
                 "host): use --mode realtime"
             )
-
-
-def make_sim_device(hand: str = "a", seed: int = 0, position0_m: float = 0.0) -> Any:
-    """The simulated lever the host builds in-process (lever.device.SimLever)."""
-    try:
-        from lever.device import HANDS, SimLever
-    except ImportError as exc:  # pragma: no cover - only while lever/device.py is missing
-        raise UserError(f"the simulated lever device is not available: {exc}") from None
-    if hand not in HANDS:
-        raise UserError(f"unknown hand {hand!r}: one of {', '.join(sorted(HANDS))}")
-    return SimLever(hand=HANDS[hand], seed=seed, position0_m=position0_m)
-
-
-def make_sim_controller(
-    hand: str = "a", seed: int = 0, position0_m: float = 0.0, exchange_ticks: int = EXCHANGE_TICKS
-) -> LeverController:
-    """The lever controller the host builds in-process (cosim.mission.make_controller): default
-    cue logic and lever map, a SimLever with the scenario's hand, seed and initial position."""
-    return LeverController(
-        CueLogic(), make_sim_device(hand, seed, position0_m), exchange_ticks=exchange_ticks
-    )
 
 
 class SpeedClock:
@@ -147,9 +119,9 @@ class SpeedClock:
 class LeverNode:
     """The lever controller process's body; `run(stop)` until `stop` is set.
 
-    `device_factory()` builds a fresh simulated device; the default builds the one the host
-    builds in-process (`make_sim_device(hand, seed)`), and lockstep wraps it with the default
-    cue logic in a LeverController exactly as the host does. In real time the simulated device
+    `device_factory()` builds a fresh simulated device; the default builds the spec's
+    (lever.controller.build_device), and lockstep wraps it with the spec's cue logic in a
+    LeverController exactly as the host does in-process (lever.controller.build). In real time the simulated device
     runs behind the lever protocol (lever.protocol_device.ProtocolDevice, stepped by this
     node's paced loop) and this node is its cue logic, as it is for an external device.
     """
@@ -163,10 +135,8 @@ class LeverNode:
         self.bus = bus
         self.p = params or NodeParams()
         k = bus.keys
-        self._device_factory = device_factory or (
-            lambda: make_sim_device(self.p.hand, self.p.seed, self.p.position0_m)
-        )
-        self._dt_s = self.p.exchange_ticks / TICK_HZ
+        self._device_factory = device_factory or (lambda: build_device(self.p.spec))
+        self._dt_s = self.p.spec.exchange_ticks / TICK_HZ
         self.ctrl: LeverController | None = None
         self.cues: CueLogic | None = None
         self.protocol_device: Any = None
@@ -199,29 +169,23 @@ class LeverNode:
             # answered on Zenoh's dispatch thread: one thread hand-off less a step (~100 us)
             self._work = threading.Lock()
             self._reqs = bus.subscriber(k.step, LeverStep, callback=self._on_request)
-            from lever.protocol_device import sim_info
-
-            info = sim_info(self.ctrl.device, state_rate_Hz=TICK_HZ / self.p.exchange_ticks)
+            info = sim_info(self.ctrl.device, state_rate_Hz=TICK_HZ / self.p.spec.exchange_ticks)
             self._queryable = bus.queryable(k.info, lambda: info)
             bus.token("device")
         else:
-            self.cues = CueLogic()
+            self.cues = build_cues(self.p.spec)
             self._reqs = bus.subscriber(k.step, LeverStep, ring=4)
             self._dev_states = bus.subscriber(k.state, LeverState, ring=4)
             # the run's speed factor follows the host's (the web view's speed choice, cmd/speed)
             self._speed_new: float | None = None
             self._speed_cmds = bus.subscriber(k.cmd("speed"), Command, callback=self._on_speed)
             if self.p.device == "sim":
-                from lever.protocol_device import ProtocolDevice, sim_info
-
                 sim = self._device_factory()
                 self.protocol_device = ProtocolDevice(bus, sim, sim_info(sim), clock=self.clock)
         bus.token("lever")
 
     def _new_controller(self) -> LeverController:
-        return LeverController(
-            CueLogic(), self._device_factory(), exchange_ticks=self.p.exchange_ticks
-        )
+        return build(self.p.spec, self._device_factory())
 
     # ------------------------------------------------------------------------------ host
 
@@ -315,7 +279,7 @@ class LeverNode:
             dev.set_scene(None)  # once: the device fades to neutral on its own clock
             self._faded = True
         intent_m = self._intent_m if self._intent_m is not None else self.ctrl.last_state.position_m
-        dev.advance(self.p.exchange_ticks, intent_m)
+        dev.advance(self.p.spec.exchange_ticks, intent_m)
         self._free_t_s += self._dt_s
         self.free_steps += 1
         state = dev.state(t_s=self._free_t_s, seq=0, step=-1)
@@ -329,7 +293,7 @@ class LeverNode:
         dev = self.protocol_device
         if dev is not None:
             period1_s = dev.ticks_per_step / TICK_HZ  # at speed 1
-            cue_every = max(1, round(self.p.exchange_ticks / dev.ticks_per_step))
+            cue_every = max(1, round(self.p.spec.exchange_ticks / dev.ticks_per_step))
         else:
             period1_s = self._dt_s
             cue_every = 1

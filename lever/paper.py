@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.messages import Bump, Friction, Graininess, HapticScene, ReturnForce
+from cosim.contracts.messages import Bump, Friction, Graininess, HapticScene, ReturnForce
 from lever import kernel as K
 from lever.analysis import LinearModel, paper_Gf, simulated_response
 from lever.control import ControlParams

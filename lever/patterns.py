@@ -7,7 +7,7 @@ call the very same compiled functions.
 
 Sign convention. Every function returns the force reference `f_r` of the force control: the
 force the handle should exert ON THE HAND, + towards full power (the convention of
-cosim/messages.py and of f_h in the paper's Eq. 10, where m_m x'' = f_m - f_h). The paper writes
+cosim/contracts/messages.py and of f_h in the paper's Eq. 10, where m_m x'' = f_m - f_h). The paper writes
 its pattern laws as the resistance the pilot feels (Eq. 2 gives F_f = +F_c for v > delta_v; Eq. 8
 gives F_b = +F_b_max at x = p_b - w_b, the slope resisting the climb): the force on the hand is
 minus that. So here the bump gives -F_b_max at p_b - w_b and +F_b_max at p_b + w_b (the paper's

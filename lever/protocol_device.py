@@ -37,11 +37,14 @@ from typing import Any, Protocol
 
 import msgspec
 
+from cosim import bus as busmod
 from cosim.bus import Bus
-from cosim.clock import TICK_HZ
-from cosim.errors import ParameterError, require
-from cosim.links import Pacer
-from cosim.messages import DeviceInfo, HapticScene, LeverIntent, LeverState
+from cosim.bus.pacing import Pacer
+from cosim.contracts.clock import TICK_HZ
+from cosim.contracts.errors import ParameterError, UserError, require
+from cosim.contracts.messages import DeviceInfo, HapticScene, LeverIntent, LeverState
+from lever.device import SimLever
+from lever.human import HANDS
 
 DEFAULT_STATE_RATE_HZ = 200.0
 """State rate of the simulated device (the protocol allows 100-1000 Hz; 200 Hz = 50 ticks)."""
@@ -60,7 +63,7 @@ def _finite_nonneg(x: float) -> bool:
 def scene_problems(scene: HapticScene, info: DeviceInfo) -> str:
     """Why `scene` is not one this device accepts ("" if it is acceptable).
 
-    Structure and types are checked by decoding (cosim.messages.decode); this adds what the
+    Structure and types are checked by decoding (cosim.contracts.messages.decode); this adds what the
     protocol requires of the values: widths > 0, magnitudes >= 0, at most `max_bumps` bumps,
     only patterns the device renders. Magnitudes above the force limit are acceptable: the
     device clamps the sum of the patterns to `force_limit_N`.
@@ -282,9 +285,6 @@ def sim_info(
 
 def main(argv: list[str] | None = None) -> int:
     """`python -m lever.protocol_device`: the simulated lever alone, speaking the protocol."""
-    from cosim import bus as busmod
-    from cosim.errors import UserError
-
     ap = argparse.ArgumentParser(prog="python -m lever.protocol_device", description=main.__doc__)
     busmod.add_bus_arguments(ap, listen_default=None, connect_default=[busmod.DEFAULT_ENDPOINT])
     ap.add_argument("--rate", type=float, default=DEFAULT_STATE_RATE_HZ, help="state rate in Hz")
@@ -293,8 +293,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
     args = ap.parse_args(argv)
     try:
-        from lever.device import HANDS, SimLever
-
         if args.hand not in HANDS:
             raise UserError(f"unknown hand {args.hand!r}: one of {', '.join(sorted(HANDS))}")
         SimLever().advance(10, 0.0)  # compile (or load) the kernel before going on the bus

@@ -31,8 +31,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from cosim.errors import UserError, require
-from cosim.messages import PowertrainState
+from cosim.contracts.errors import UserError, require
+from cosim.contracts.messages import PowertrainState
 from powertrain.battery import Battery
 from powertrain.ice import OFF, Ice
 from powertrain.motor import shaft_from_dc_W

@@ -10,7 +10,7 @@ rules: those are assumptions, chosen so that a 20-30 min mission with a take-off
 depletes the battery noticeably and a cruise can recharge it.
 
 All parameter classes are frozen and validated in `__post_init__`; a bad value raises
-`cosim.errors.ParameterError` naming the parameter. Derived values are properties, so an
+`cosim.contracts.errors.ParameterError` naming the parameter. Derived values are properties, so an
 overridden field never leaves a stale derived value behind.
 """
 
@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from cosim.errors import require
+from cosim.contracts.errors import require
 
 
 def _finite_pos(value: float) -> bool:

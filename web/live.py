@@ -8,7 +8,7 @@ dispatch thread is never held up and the simulation, in its own process, never w
 from __future__ import annotations
 
 from cosim.bus import Bus, BusConfig, open_bus
-from cosim.messages import Command, LeverIntent
+from cosim.contracts.messages import Command, LeverIntent
 from web.app import Controls
 from web.view import TOPICS, View
 

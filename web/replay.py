@@ -1,6 +1,6 @@
 """Replay a recording in the live view: a `Player` feeds a `View` up to a time, and scrubs.
 
-The recording is read once (`cosim.recording.read_recording`, (key, t_s, msg) in time order)
+The recording is read once (`cosim.host.recording.read_recording`, (key, t_s, msg) in time order)
 into one time-sorted list. `seek(t_s)` clears the view and feeds it the last `window_s` before
 `t_s` (enough for every plot) plus, for each key, its newest message before that window, and
 sets the whole flight-path trail up to `t_s` at once; `advance(wall_dt_s)` plays on at `speed`.
@@ -13,6 +13,7 @@ import threading
 from collections.abc import Iterable
 from typing import Any
 
+import cosim.contracts.keys as K
 from web.view import TOPICS, TrailPoint, View, topic
 
 
@@ -36,7 +37,7 @@ class Player:
         # the timeline starts where the picture is complete: the first aircraft and powertrain
         firsts = [
             self.times[self.by_topic[k][0]]
-            for k in ("host/aircraft", "host/powertrain")
+            for k in (K.AIRCRAFT, K.POWERTRAIN)
             if k in self.by_topic
         ]
         self.start_s = max(firsts) if firsts else (self.times[0] if self.times else 0.0)
@@ -58,7 +59,7 @@ class Player:
         points: list[TrailPoint] = []
         times: list[float] = []
         for t_s, name, msg in self.records:
-            if name not in ("host/aircraft", "host/powertrain"):
+            if name not in (K.AIRCRAFT, K.POWERTRAIN):
                 continue
             v.feed(name, msg, wall_s=0.0)
             if len(v.trail) > len(points):

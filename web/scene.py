@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.messages import HapticScene
+from cosim.contracts.messages import HapticScene
 from lever.mapping import PowerLeverMap
 
 FLOW_CASE_RGB: dict[str, tuple[int, int, int]] = {

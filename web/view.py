@@ -18,11 +18,12 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
-from cosim.errors import require
-from cosim.messages import (
+import cosim.contracts.keys as K
+from cosim.contracts.errors import require
+from cosim.contracts.keys import KEY_TYPES, OBSERVED, PEERS, relative
+from cosim.contracts.messages import (
     AircraftState,
     Command,
-    Event,
     HapticScene,
     LeverIntent,
     LeverState,
@@ -30,26 +31,11 @@ from cosim.messages import (
 )
 from lever.mapping import PowerLeverMap
 
-TOPICS: dict[str, type] = {
-    "host/powertrain": PowertrainState,
-    "host/aircraft": AircraftState,
-    "lever/state": LeverState,
-    "lever/scene": HapticScene,
-    "lever/intent": LeverIntent,
-    "host/events": Event,
-}
+TOPICS: dict[str, type] = {k: KEY_TYPES[k] for k in OBSERVED}
 """The keys the view subscribes to (relative to `flightdeck/<run>/`) and their message types."""
 
-PEERS = ("host", "lever", "device", "web")
-"""Liveliness tokens `alive/<peer>` the bus-health panel looks for."""
-
-
-def topic(key: str) -> str:
-    """`flightdeck/<run>/host/aircraft` -> `host/aircraft`; a relative key is returned as is."""
-    parts = key.split("/")
-    if len(parts) >= 3 and parts[0] == "flightdeck":
-        return "/".join(parts[2:])
-    return key
+topic = relative
+"""`flightdeck/<run>/host/aircraft` -> `host/aircraft` (cosim.contracts.keys.relative)."""
 
 
 @dataclass
@@ -196,13 +182,13 @@ class View:
             st.arrivals_wall_s.append(wall)
             t_s = float(getattr(msg, "t_s", self.t_s))
             st.last_t_s = t_s
-            if name in ("host/powertrain", "host/aircraft") and t_s < self.t_s - 1.0:
+            if name in (K.POWERTRAIN, K.AIRCRAFT) and t_s < self.t_s - 1.0:
                 self._clear_locked()  # the run was reset: start the picture afresh
             self.latest[name] = msg
             if name.startswith("cmd/") and isinstance(msg, Command):
                 self._event_locked(t_s, f"command {msg.name} {msg.value}".strip())
                 return
-            if name.startswith("host/") or name.startswith("lever/state"):
+            if name.startswith("host/") or name.startswith(K.STATE):
                 self.t_s = max(self.t_s, t_s)
             if isinstance(msg, PowertrainState):
                 self._powertrain_locked(msg)
@@ -210,7 +196,7 @@ class View:
                 self._aircraft_locked(msg)
             elif isinstance(msg, LeverState):
                 self._lever_locked(msg)
-            elif name == "host/events":
+            elif name == K.EVENTS:
                 self._event_locked(t_s, _event_text(msg))
 
     def reject(self, key: str, reason: str = "") -> None:
@@ -271,7 +257,7 @@ class View:
             self._prev_failures = now
 
     def _aircraft_locked(self, ac: AircraftState) -> None:
-        pt = self.latest.get("host/powertrain")
+        pt = self.latest.get(K.POWERTRAIN)
         case = pt.flow_case if pt is not None else ""
         p = TrailPoint(ac.east_m, ac.north_m, ac.up_m, case)
         if self.trail:
@@ -285,7 +271,7 @@ class View:
             self.trail_epoch += 1
 
     def _lever_locked(self, lv: LeverState) -> None:
-        intent = self.latest.get("lever/intent")
+        intent = self.latest.get(K.INTENT)
         intent_mm = 1e3 * intent.position_m if intent is not None else math.nan
         if self.lever_track.add(lv.t_s, 1e3 * lv.position_m, intent_mm):
             err = lv.force_ref_N - lv.force_meas_N
@@ -296,8 +282,8 @@ class View:
     def snapshot(self, now_wall_s: float | None = None) -> Snapshot:
         now = time.monotonic() if now_wall_s is None else now_wall_s
         with self._lock:
-            pt = self.latest.get("host/powertrain")
-            lv = self.latest.get("lever/state")
+            pt = self.latest.get(K.POWERTRAIN)
+            lv = self.latest.get(K.STATE)
             lag = pt.t_s - lv.t_s if pt is not None and lv is not None else None
             stats = {
                 k: {
@@ -311,11 +297,11 @@ class View:
             }
             return Snapshot(
                 t_s=self.t_s,
-                aircraft=self.latest.get("host/aircraft"),
+                aircraft=self.latest.get(K.AIRCRAFT),
                 powertrain=pt,
                 lever=lv,
-                scene=self.latest.get("lever/scene"),
-                intent=self.latest.get("lever/intent"),
+                scene=self.latest.get(K.SCENE),
+                intent=self.latest.get(K.INTENT),
                 trail=tuple(self.trail),
                 trail_epoch=self.trail_epoch,
                 power=self.power.arrays(),

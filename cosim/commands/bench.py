@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from cosim import bench
+from cosim.bench import runner as bench
 
 
 def register(sub: argparse._SubParsersAction) -> None:

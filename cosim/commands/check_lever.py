@@ -6,7 +6,8 @@ import argparse
 import json
 
 from cosim import bus as busmod
-from cosim.conformance import CheckParams, check_lever
+from cosim.conformance.driver import check_lever
+from cosim.conformance.rules import CheckParams
 
 EXIT_FAIL = 1
 

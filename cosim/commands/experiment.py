@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -55,11 +55,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from cosim import experiment as ex
+    # imported when the command runs, not when `cosim` builds its parser (JSBSim, numba)
+    from cosim.experiments.definition import builtin_experiments, load_experiment
+    from cosim.experiments.runner import run_experiment, run_human_experiment
 
     if args.list:
-        for name in ex.builtin_experiments():
-            e = ex.load_experiment(name)
+        for name in builtin_experiments():
+            e = load_experiment(name)
             print(f"{name}: {len(e.conditions())} conditions x {e.repetitions} repetitions")
         return 0
     if not args.experiment:
@@ -68,16 +70,14 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--jobs {args.jobs}: must be >= 1")
     if args.max_trials is not None and args.max_trials < 0:
         raise UserError(f"--max-trials {args.max_trials}: must be >= 0")
-    exp = ex.load_experiment(args.experiment)
+    exp = load_experiment(args.experiment)
     if args.human:
-        from cosim.experiment import run_human_experiment
-
         kw = {"listen": args.listen} if args.human == "device" else {}
         result = run_human_experiment(
             exp, args.out, source=args.human, run_id=args.run_id, fresh=args.fresh, **kw
         )
     else:
-        result = ex.run_experiment(
+        result = run_experiment(
             exp,
             args.out,
             jobs=args.jobs,

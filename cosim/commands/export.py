@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -46,7 +46,7 @@ def flatten(obj: Any, prefix: str = "", out: dict[str, Any] | None = None) -> di
 
 def export_csv(log: str | Path, out_dir: str | Path) -> dict[str, int]:
     """Write the CSVs; returns rows written per file name."""
-    from cosim.recording import read_recording
+    from cosim.host.recording import read_recording
 
     log = Path(log)
     if not log.is_file():

@@ -10,7 +10,8 @@ import sys
 import threading
 
 from cosim import bus as busmod
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
+from cosim.contracts.spec import LeverControllerSpec, decode_spec
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -39,19 +40,28 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="sim",
         help="sim: the simulated lever in this process (default); external: a device on the bus",
     )
-    p.add_argument("--hand", default="a", help="hand model of the simulated lever (default a)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the simulated lever (default 0)")
+    p.add_argument(
+        "--spec",
+        default=None,
+        metavar="JSON",
+        help=(
+            "the lever controller's spec as JSON (what `cosim run` sends: hand, seed, "
+            "position0_m, exchange_ticks, cue_params, lever_map); instead of the four below"
+        ),
+    )
+    p.add_argument("--hand", default=None, help="hand model of the simulated lever (default a)")
+    p.add_argument("--seed", type=int, default=None, help="seed of the simulated lever (default 0)")
     p.add_argument(
         "--position0",
         type=float,
-        default=0.0,
+        default=None,
         metavar="M",
         help="initial lever position of the simulated lever, m (the scenario's; default 0)",
     )
     p.add_argument(
         "--exchange-ticks",
         type=int,
-        default=100,
+        default=None,
         metavar="N",
         help="10 kHz ticks an exchange step (the scenario's; default 100 = 100 Hz)",
     )
@@ -73,7 +83,27 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def spec_from_args(args: argparse.Namespace) -> LeverControllerSpec:
+    """--spec, or a spec from --hand, --seed, --position0, --exchange-ticks (not both)."""
+    single = {
+        "hand": args.hand,
+        "seed": args.seed,
+        "position0_m": args.position0,
+        "exchange_ticks": args.exchange_ticks,
+    }
+    given = {k: v for k, v in single.items() if v is not None}
+    if args.spec is not None:
+        if given:
+            raise UserError(
+                "--spec holds the hand, seed, initial position and exchange ticks: "
+                "give either --spec or those options"
+            )
+        return decode_spec(args.spec)
+    return LeverControllerSpec(**given)
+
+
 def run(args: argparse.Namespace) -> int:
+    # imported when the command runs, not when `cosim` builds its parser (numba, the kernel)
     from lever.node import LeverNode, NodeParams
 
     if args.duration is not None and not args.duration > 0:
@@ -82,10 +112,7 @@ def run(args: argparse.Namespace) -> int:
     params = NodeParams(
         mode=args.mode,
         device=args.device,
-        hand=args.hand,
-        seed=args.seed,
-        position0_m=args.position0,
-        exchange_ticks=args.exchange_ticks,
+        spec=spec_from_args(args),
         speed=args.speed,
         rt_priority=not args.no_rt,
     )

@@ -6,7 +6,7 @@ import argparse
 import json
 import os
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:

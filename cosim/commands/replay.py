@@ -10,7 +10,7 @@ import argparse
 from pathlib import Path
 
 from cosim.commands.web import add_server_arguments, check_server_arguments, wait
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -42,7 +42,7 @@ def load_player(path: str, window_s: float = 120.0):  # -> tuple[View, Player]
     if not Path(path).is_file():
         raise UserError(f"recording {path}: no such file")
     try:
-        from cosim.recording import read_recording
+        from cosim.host.recording import read_recording
     except ImportError as exc:  # pragma: no cover - the recorder ships with cosim
         raise UserError(f"cannot read recordings: {exc}") from None
     view = View()

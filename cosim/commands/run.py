@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -86,8 +86,8 @@ def _on_sigterm(signum, frame):  # pragma: no cover - exercised by the interrupt
 
 
 def run(args: argparse.Namespace) -> int:
-    from cosim.mission import MissionInterrupted, run_mission
-    from cosim.scenario import load_scenario
+    from cosim.host.mission import MissionInterrupted, run_mission
+    from cosim.host.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)  # checked whole before anything starts
     if not (0.01 <= args.speed <= 1000):

@@ -13,7 +13,7 @@ import socket
 import sys
 import threading
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -80,7 +80,7 @@ def wait(duration_s: float | None) -> None:
 
 def _scenarios() -> tuple[str, ...]:
     try:
-        from cosim.scenario import builtin_names
+        from cosim.host.scenario import builtin_names
 
         names = builtin_names()
     except Exception:  # the list is a convenience; the view works without it

@@ -10,7 +10,7 @@ import pytest
 from aircraft.airfields import LJMB, Airfield, airfield
 from aircraft.model import Aircraft
 from aircraft.plan import DEFAULT_PLAN_DICTS, FlightPlan
-from cosim.errors import ParameterError, UserError
+from cosim.contracts.errors import ParameterError, UserError
 
 
 def test_missing_model_is_a_user_error(tmp_path) -> None:

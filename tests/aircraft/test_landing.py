@@ -49,7 +49,7 @@ def test_lands_on_the_runway_and_stops(landed: Aircraft) -> None:
 
 def test_landing_must_be_last() -> None:
     from aircraft.plan import FlightPlan
-    from cosim.errors import UserError
+    from cosim.contracts.errors import UserError
 
     with pytest.raises(UserError, match=r"phases\[1\]\.phase: a landing must be the last phase"):
         FlightPlan.from_dicts(

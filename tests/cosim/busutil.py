@@ -9,7 +9,7 @@ import sys
 import time
 from contextlib import contextmanager
 
-from cosim.messages import LeverIntent, PowertrainState
+from cosim.contracts.messages import LeverIntent, PowertrainState
 
 LEVER_UP_S = 60.0
 """How long a test waits for a lever to come up (imports and kernel compile; slow when the
@@ -79,7 +79,8 @@ def stop(proc: subprocess.Popen) -> None:
 def host_main(endpoint: str, run: str, mode: str, powera_W: float = 30e3) -> None:
     """A stand-in host process: exchanges with the lever at 100 Hz until killed."""
     from cosim.bus import BusConfig, open_bus
-    from cosim.links import LockstepLink, Pacer, RealtimeLink
+    from cosim.bus.pacing import Pacer
+    from cosim.host.links import LockstepLink, RealtimeLink
 
     with open_bus(BusConfig(run=run, connect=(endpoint,))) as bus:
         link = (LockstepLink if mode == "lockstep" else RealtimeLink)(bus)

@@ -8,8 +8,8 @@ import time
 import pytest
 
 from cosim import bus
-from cosim.errors import ParameterError, UserError
-from cosim.messages import DeviceInfo, Event, LeverState, LeverStep, PowertrainState
+from cosim.contracts.errors import ParameterError, UserError
+from cosim.contracts.messages import DeviceInfo, Event, LeverState, LeverStep, PowertrainState
 from tests.conftest import free_port
 
 
@@ -244,7 +244,7 @@ def test_priority_is_raised_demoted_when_saturated_and_restored():
     import os
     import threading
 
-    from cosim.links import Pacer, raise_priority, restore_priority
+    from cosim.bus.pacing import Pacer, raise_priority, restore_priority
 
     out = {}
 
@@ -344,7 +344,7 @@ def test_the_generated_finite_check_agrees_with_a_walk_of_every_field():
 
     import msgspec
 
-    from cosim import messages
+    from cosim.contracts import messages
 
     def walk(o) -> bool:
         if isinstance(o, float):

@@ -1,4 +1,4 @@
-"""cosim.failsafe: hold the last valid demand, ramp to the safe value at the set rate, take a lever back."""
+"""cosim.host.failsafe: hold the last valid demand, ramp to the safe value at the set rate, take a lever back."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from cosim.errors import ParameterError
-from cosim.failsafe import Failsafe, FailsafeParams
+from cosim.contracts.errors import ParameterError
+from cosim.host.failsafe import Failsafe, FailsafeParams
 
 DT = 0.01
 

@@ -12,10 +12,9 @@ import time
 import msgspec
 import pytest
 
-from cosim import messages
 from cosim.bus import BusConfig, open_bus
-from cosim.links import LockstepLink, RealtimeLink
-from cosim.messages import (
+from cosim.contracts import messages
+from cosim.contracts.messages import (
     Command,
     HapticScene,
     LeverIntent,
@@ -23,6 +22,7 @@ from cosim.messages import (
     LeverState,
     LeverStep,
 )
+from cosim.host.links import LockstepLink, RealtimeLink
 from tests.conftest import free_port
 from tests.cosim.busutil import LEVER_UP_S, intent, lever_process, powertrain, wait_for
 
@@ -202,7 +202,7 @@ def test_web_view_process_side_survives_and_counts_every_bad_payload():
     """The web view's bus side (web.live.LiveLink) reads every host and lever key and cmd/*."""
     live = pytest.importorskip("web.live")
     view_mod = pytest.importorskip("web.view")
-    from cosim.messages import AircraftState, Command, Event
+    from cosim.contracts.messages import AircraftState, Command, Event
 
     examples = {
         AircraftState: AircraftState(

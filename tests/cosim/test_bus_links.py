@@ -10,11 +10,13 @@ import psutil
 import pytest
 
 from cosim.bus import BusConfig, open_bus
-from cosim.failsafe import Failsafe, FailsafeParams
-from cosim.links import LockstepLink, Pacer, RealtimeLink
-from cosim.messages import HapticScene, LeverState
+from cosim.bus.pacing import Pacer
+from cosim.contracts.messages import HapticScene, LeverState
+from cosim.contracts.spec import LeverControllerSpec
+from cosim.host.failsafe import Failsafe, FailsafeParams
+from cosim.host.links import LockstepLink, RealtimeLink
+from lever.controller import build
 from lever.mapping import PowerLeverMap
-from lever.node import make_sim_controller
 from tests.conftest import free_port
 from tests.cosim.busutil import (
     LEVER_UP_S,
@@ -40,10 +42,10 @@ def test_lockstep_over_the_bus_gives_the_in_process_results_bit_for_bit(host):
     with lever_process(ep, "links", "--mode", "lockstep", "--hand", "b", "--seed", "7"):
         link = LockstepLink(bus, reply_timeout_s=10.0)  # a loaded shared machine stalls
         assert link.wait_for_lever(LEVER_UP_S)
-        ref = make_sim_controller(hand="b", seed=7)
+        ref = build(LeverControllerSpec(hand="b", seed=7))
         for run in range(2):  # a second run (step 0 again) restarts the lever as in-process
             if run:
-                ref = make_sim_controller(hand="b", seed=7)
+                ref = build(LeverControllerSpec(hand="b", seed=7))
             for k in range(300):
                 t = k / 100
                 pt, it = powertrain(t, powera_W=60e3 + 300e3 * (k < 150)), intent(t)
@@ -206,7 +208,7 @@ def test_through_a_router_process_with_client_sessions():
         ):
             link = LockstepLink(bus)
             assert link.wait_for_lever(LEVER_UP_S)
-            ref = make_sim_controller()
+            ref = build(LeverControllerSpec())
             for k in range(20):
                 t = k / 100
                 got = link.exchange(k, t, powertrain(t), intent(t))

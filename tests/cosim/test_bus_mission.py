@@ -7,9 +7,9 @@ import itertools
 
 import pytest
 
-from cosim.recording import read_recording
+from cosim.host.recording import read_recording
 
-mission = pytest.importorskip("cosim.mission")
+mission = pytest.importorskip("cosim.host.mission")
 
 LINK_EVENTS = {"start", "lever_link_up", "lever_link_down"}
 """Events that name the wiring (the mode) rather than the flight."""
@@ -33,6 +33,30 @@ def test_lockstep_recording_equals_in_process(tmp_path):
     assert n > 1000  # 4 s at 100 Hz on four keys, plus the aircraft at 30 Hz
     assert rb.summary["bus"]["rejections"] == 0
     assert ra.summary["sim_time_s"] == rb.summary["sim_time_s"]
+
+
+def test_lockstep_with_custom_cue_settings_equals_in_process(tmp_path):
+    """Non-default cue parameters and lever map reach `cosim lever` (the controller's spec): the
+    lockstep recording is the in-process one message by message, and the scenes carry the
+    custom friction levels, not the defaults (battery depleting 10 N, ICE only 4 N)."""
+    from lever.cues import CueParams
+    from lever.mapping import PowerLeverMap
+
+    cues = CueParams(friction_high_N=12.0, return_force_N=18.0, friction_low_N=3.0)
+    lmap = PowerLeverMap(max_power_W=190e3)
+    a, b = tmp_path / "in-process.mcap", tmp_path / "lockstep.mcap"
+    kw = {"cue_params": cues, "lever_map": lmap, "max_time_s": 6.0}
+    mission.run_mission("short", mode="in-process", record=a, **kw)
+    mission.run_mission("short", mode="lockstep", record=b, **kw)
+    n = 0
+    for x, y in itertools.zip_longest(_messages(a), _messages(b)):
+        assert x == y, f"message {n}: in-process {x} != lockstep {y}"
+        n += 1
+    assert n > 1000
+    scenes = [m for k, _, m in _messages(b) if k.endswith("lever/scene")]
+    frictions = {s.friction.coulomb_N for s in scenes if s.friction is not None}
+    assert 12.0 in frictions and 10.0 not in frictions and 4.0 not in frictions, frictions
+    assert frictions <= {cues.friction_high_N, cues.friction_low_N, cues.friction_very_low_N, 5.0}
 
 
 def test_realtime_mission_reports_lag(tmp_path):
@@ -112,7 +136,7 @@ def test_mission_host_counts_every_bad_payload_on_its_subscriptions():
     """The host of a mission also reads cmd/* (run control) and lever/intent (web pilot):
     1,000 bad payloads on each, the mission flies on, each one counted."""
     from cosim.bus import BusConfig, open_bus
-    from cosim.messages import Command, LeverIntent
+    from cosim.contracts.messages import Command, LeverIntent
     from tests.cosim.test_bus_fuzz import N, bad_payloads
 
     EXAMPLE_CMD = Command(name="fail", value="ice")

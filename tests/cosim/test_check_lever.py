@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from cosim.conformance import CheckParams, bump_force_N
+from cosim.conformance.rules import CheckParams, bump_force_N
 from lever import faults
 
 pytestmark = pytest.mark.bus

@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from cosim import cli
-from cosim.experiment import Experiment, load_experiment, parse_experiment
+from cosim.experiments.definition import Experiment, load_experiment, parse_experiment
 
 GOOD = """
 name = "small"
@@ -93,8 +93,7 @@ def test_missing_file_names_the_builtins(tmp_path, capsys):
 def test_factors_reach_the_trial(monkeypatch):
     """Each factor lands where it acts: scenario fields, the failure time, pilot and pattern
     parameters handed to the mission."""
-    import cosim.experiment as ex
-    import cosim.mission
+    import cosim.experiments.trials as ex
 
     e = Experiment(
         "wiring",
@@ -121,7 +120,7 @@ def test_factors_reach_the_trial(monkeypatch):
         seen.update(kw, scenario=scenario)
         raise RuntimeError("stop here")
 
-    monkeypatch.setattr(cosim.mission, "run_mission", fake_run_mission)
+    monkeypatch.setattr(ex, "run_mission", fake_run_mission)
     with pytest.raises(RuntimeError, match="stop here"):
         ex.run_trial(e, trial)
     assert seen["cue_params"].return_force_N == 18.0
@@ -131,8 +130,9 @@ def test_factors_reach_the_trial(monkeypatch):
 
 def test_inline_scenario_table_goes_through_the_strict_loader(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    import cosim.experiment as ex
-    from cosim.errors import UserError
+    import cosim.experiments.trials as ex
+    from cosim.contracts.errors import UserError
+    from cosim.experiments.runner import run_experiment
 
     table = {
         "name": "inline",
@@ -147,7 +147,7 @@ def test_inline_scenario_table_goes_through_the_strict_loader(tmp_path, monkeypa
     assert scen.failures[0].t_s == 10.0
     bad = Experiment("bad", factors={"cues": [True, False]}, scenario={"initial": {"soc": 1}})
     with pytest.raises(UserError, match=r"field 'initial\.soc': unknown field"):
-        ex.run_experiment(bad, "never-made", progress=False)  # before any trial or directory
+        run_experiment(bad, "never-made", progress=False)  # before any trial or directory
     assert not (tmp_path / "never-made").exists()
 
 

@@ -5,9 +5,10 @@ a model trial."""
 
 from __future__ import annotations
 
-from cosim.experiment import METRICS, parse_experiment, run_human_trial, trial_scenario
-from cosim.messages import LeverIntent
-from cosim.mission import InProcessLink, make_controller
+from cosim.contracts.messages import LeverIntent
+from cosim.experiments.definition import METRICS, parse_experiment
+from cosim.experiments.trials import run_human_trial, trial_scenario
+from cosim.host.lever_link import InProcessLink, make_controller
 
 EXP = """
 name = "human"

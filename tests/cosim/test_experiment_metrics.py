@@ -8,8 +8,10 @@ import math
 
 import pytest
 
-from cosim.experiment import MetricParams, TrialMeter, describe, effect_size
-from cosim.messages import LeverState, PowertrainState
+from cosim.contracts.messages import LeverState, PowertrainState
+from cosim.experiments.definition import MetricParams
+from cosim.experiments.metrics import TrialMeter
+from cosim.experiments.stats import describe, effect_size
 
 DT = 0.01
 

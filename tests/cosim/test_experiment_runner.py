@@ -15,7 +15,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from cosim.experiment import load_experiment, run_experiment
+from cosim.experiments.definition import load_experiment
+from cosim.experiments.runner import run_experiment
 
 SMALL = """
 name = "small"
@@ -121,7 +122,7 @@ def test_changed_definition_refuses_the_old_directory(small, interrupted_then_re
     _, _, _, first = interrupted_then_resumed
     other = small / "other.toml"
     other.write_text(SMALL.replace("seed = 11", "seed = 12"))
-    from cosim.errors import UserError
+    from cosim.contracts.errors import UserError
 
     with pytest.raises(UserError, match="different definition"):
         run_experiment(load_experiment(other), first.out_dir, jobs=1, progress=False)

@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 from cosim.bus import BusConfig, open_bus
-from cosim.messages import LeverIntent, PowertrainState
-from cosim.recording import read_recording
+from cosim.contracts.messages import LeverIntent, PowertrainState
+from cosim.host.recording import read_recording
 from lever.mapping import PowerLeverMap
 from tests.conftest import free_port
 

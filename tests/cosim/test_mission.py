@@ -8,10 +8,10 @@ import math
 import pytest
 
 from cosim.cli import main
-from cosim.messages import HapticScene, LeverState, PowertrainState
-from cosim.mission import FLOW_CASES, run_mission
-from cosim.pilots import HoldPilot
-from cosim.recording import read_recording
+from cosim.contracts.messages import HapticScene, LeverState, PowertrainState
+from cosim.host.mission import FLOW_CASES, run_mission
+from cosim.host.pilots import HoldPilot
+from cosim.host.recording import read_recording
 from lever.cues import CUE_RULES
 
 SUMMARY_KEYS = [
@@ -123,7 +123,7 @@ def test_recording_holds_every_message_type(default_run):
 
 
 def test_cues_off_gives_the_neutral_scene_only():
-    from cosim.scenario import load_scenario
+    from cosim.host.scenario import load_scenario
 
     sc = load_scenario("short").replace(cues_on=False)
     scenes = []
@@ -133,7 +133,7 @@ def test_cues_off_gives_the_neutral_scene_only():
 
 
 def test_any_pilot_and_a_time_limit():
-    from cosim.scenario import load_scenario
+    from cosim.host.scenario import load_scenario
 
     sc = load_scenario("short")
     r = run_mission(sc, pilot=HoldPilot(0.0), max_time_s=5.0)
@@ -173,9 +173,9 @@ def test_in_process_imports_no_bus_code():
 
     code = (
         "import sys\n"
-        "from cosim.mission import run_mission\n"
+        "from cosim.host.mission import run_mission\n"
         "run_mission('short', max_time_s=0.5)\n"
-        "print(any(m == 'zenoh' or m.startswith('zenoh.') or m in ('cosim.bus', 'cosim.links')"
+        "print(any(m == 'zenoh' or m.startswith('zenoh.') or m in ('cosim.bus', 'cosim.host.links')"
         " for m in sys.modules))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -183,7 +183,7 @@ def test_in_process_imports_no_bus_code():
 
 
 def test_the_scenario_rates_set_the_schedule():
-    from cosim.scenario import load_scenario
+    from cosim.host.scenario import load_scenario
 
     sc = load_scenario("short").replace(exchange_Hz=200.0, jsbsim_Hz=60.0)
     times = []

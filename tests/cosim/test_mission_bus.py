@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from cosim.mission import run_mission
-from cosim.recording import read_recording
+from cosim.host.mission import run_mission
+from cosim.host.recording import read_recording
 
 pytestmark = [pytest.mark.bus, pytest.mark.slow]
 
@@ -64,7 +64,7 @@ def test_run_control_and_virtual_lever_from_the_bus():
     import time
 
     from cosim.bus import BusConfig, open_bus
-    from cosim.messages import Command, LeverIntent
+    from cosim.contracts.messages import Command, LeverIntent
 
     done = threading.Event()
 
@@ -143,8 +143,8 @@ def test_lever_killed_mid_run_the_host_flies_on_fail_safe(tmp_path):
 
 
 def test_a_lever_controller_that_cannot_start_is_reported_at_once():
-    from cosim.errors import UserError
-    from cosim.scenario import load_scenario
+    from cosim.contracts.errors import UserError
+    from cosim.host.scenario import load_scenario
 
     sc = load_scenario("short").replace(hand="z")  # the lever process rejects the hand set
     with pytest.raises(UserError, match=r"did not come up.*hand"):
@@ -157,7 +157,7 @@ def test_reset_and_scenario_choice_from_the_bus_start_over(tmp_path):
     import time
 
     from cosim.bus import BusConfig, open_bus
-    from cosim.messages import Command
+    from cosim.contracts.messages import Command
 
     done = threading.Event()
 

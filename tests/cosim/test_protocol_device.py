@@ -13,7 +13,7 @@ import time
 import pytest
 
 from cosim.bus import Bus, BusConfig
-from cosim.messages import (
+from cosim.contracts.messages import (
     Bump,
     DeviceInfo,
     Friction,

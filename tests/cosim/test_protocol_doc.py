@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from cosim import messages
-from cosim.messages import DeviceInfo, HapticScene, LeverIntent, LeverState
+from cosim.contracts import messages
+from cosim.contracts.messages import DeviceInfo, HapticScene, LeverIntent, LeverState
 from lever import faults
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -21,8 +21,8 @@ from pathlib import Path
 import pytest
 
 from cosim.bus import Bus, BusConfig
-from cosim.errors import UserError
-from cosim.messages import DeviceInfo, HapticScene, LeverState, ReturnForce
+from cosim.contracts.errors import UserError
+from cosim.contracts.messages import DeviceInfo, HapticScene, LeverState, ReturnForce
 from lever.protocol_device import ProtocolDevice
 
 pytestmark = [

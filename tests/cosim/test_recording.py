@@ -13,9 +13,9 @@ from mcap.reader import make_reader
 
 from cosim.cli import main
 from cosim.commands.export import export_csv
-from cosim.errors import UserError
-from cosim.messages import Bump, Friction, HapticScene, LeverState
-from cosim.recording import Recorder, read_recording
+from cosim.contracts.errors import UserError
+from cosim.contracts.messages import Bump, Friction, HapticScene, LeverState
+from cosim.host.recording import Recorder, read_recording
 
 
 def _state(i: int) -> LeverState:
@@ -158,13 +158,13 @@ def test_export_csv_one_file_per_type(tmp_path, capsys):
 _WRITER = """
 import signal
 import sys
-from cosim.messages import LeverState
+from cosim.contracts.messages import LeverState
 
 def on_term(signum, frame):  # as `cosim run` does
     raise KeyboardInterrupt
 
 signal.signal(signal.SIGTERM, on_term)
-from cosim.recording import Recorder
+from cosim.host.recording import Recorder
 rec = Recorder(sys.argv[1], chunk_size=16 * 1024)
 st = LeverState(position_m=0.05, velocity_m_s=0.0, force_meas_N=1.0, force_ref_N=2.0,
                 motor_force_N=3.0)

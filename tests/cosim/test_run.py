@@ -105,7 +105,7 @@ def test_the_host_joins_a_router_with_connect_and_lease():
     """`cosim run --connect` (a router, as a lab network would use) and `--lease`: a client
     of the router, never linked to the host directly, sees the run's aircraft states."""
     from cosim import bus
-    from cosim.messages import AircraftState
+    from cosim.contracts.messages import AircraftState
 
     router_ep = f"tcp/127.0.0.1:{free_port()}"
     with (

@@ -7,8 +7,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from cosim.cli import main
-from cosim.errors import UserError
-from cosim.scenario import builtin_names, load_scenario, parse_scenario
+from cosim.contracts.errors import UserError
+from cosim.host.scenario import builtin_names, load_scenario, parse_scenario
 
 GOOD = """\
 name = "t"

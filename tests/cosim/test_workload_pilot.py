@@ -11,9 +11,9 @@ import statistics
 
 import pytest
 
-from cosim.errors import ParameterError
-from cosim.messages import AircraftState, LeverState, PowertrainState
-from cosim.workload_pilot import (
+from cosim.contracts.errors import ParameterError
+from cosim.contracts.messages import AircraftState, LeverState, PowertrainState
+from cosim.experiments.workload_pilot import (
     Decision,
     HapticChannel,
     VisualChannel,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from cosim.messages import LeverIntent, PowertrainState
+from cosim.contracts.messages import LeverIntent, PowertrainState
 from lever.controller import LeverController
 from lever.cues import CueLogic
 from lever.device import DeviceParams, SimLever
@@ -49,7 +49,7 @@ class CountingDevice:
         self.intents.append(intent_m)
 
     def state(self, t_s=0.0, seq=0, step=-1):
-        from cosim.messages import LeverState
+        from cosim.contracts.messages import LeverState
 
         return LeverState(
             seq=seq,

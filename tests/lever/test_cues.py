@@ -6,8 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from cosim.errors import ParameterError
-from cosim.messages import PowertrainState
+from cosim.contracts.errors import ParameterError
+from cosim.contracts.messages import PowertrainState
 from lever.cues import CUE_RULES, CueLogic, CueParams
 from lever.mapping import PowerLeverMap
 

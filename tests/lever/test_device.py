@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from cosim.errors import ParameterError, UserError
-from cosim.messages import Bump, Friction, HapticScene, LeverState, ReturnForce
+from cosim.contracts.errors import ParameterError, UserError
+from cosim.contracts.messages import Bump, Friction, HapticScene, LeverState, ReturnForce
 from lever import faults
 from lever import kernel as K
 from lever.device import HANDS, ControlParams, DeviceParams, SimLever

@@ -4,7 +4,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from cosim.errors import ParameterError
+from cosim.contracts.errors import ParameterError
 from lever.mapping import PowerLeverMap
 
 M = PowerLeverMap()

@@ -11,10 +11,12 @@ import time
 import pytest
 
 from cosim.bus import BusConfig, open_bus
-from cosim.errors import ParameterError, UserError
-from cosim.links import Pacer
-from cosim.messages import HapticScene, LeverReply, LeverState, LeverStep
-from lever.node import LeverNode, NodeParams, make_sim_controller
+from cosim.bus.pacing import Pacer
+from cosim.contracts.errors import ParameterError, UserError
+from cosim.contracts.messages import HapticScene, LeverReply, LeverState, LeverStep
+from cosim.contracts.spec import LeverControllerSpec
+from lever.controller import build
+from lever.node import LeverNode, NodeParams
 from tests.conftest import free_port
 from tests.cosim.busutil import LEVER_UP_S, intent, powertrain, wait_for
 
@@ -25,9 +27,9 @@ def test_params_are_checked():
     with pytest.raises(ParameterError, match="speed"):
         NodeParams(speed=0.0)
     with pytest.raises(ParameterError, match="exchange_ticks"):
-        NodeParams(exchange_ticks=0)
+        NodeParams(spec=LeverControllerSpec(exchange_ticks=0))
     with pytest.raises(ParameterError, match="position0_m"):
-        NodeParams(position0_m=-0.01)
+        NodeParams(spec=LeverControllerSpec(position0_m=-0.01))
 
 
 @pytest.mark.parametrize(
@@ -89,7 +91,7 @@ def test_lockstep_repeats_from_cache_and_restarts_on_a_new_run(host):
         assert bus.watch("lever").wait_alive(LEVER_UP_S)
         pub = bus.publisher(bus.keys.step, LeverStep, reliable=True)
         assert pub.wait_matching(30.0)
-        ref = make_sim_controller()
+        ref = build(LeverControllerSpec())
         want = {
             k: ref.exchange(k, k / 100, _req(k).powertrain, _req(k).intent, True)[1]
             for k in (0, 1, 2)
@@ -101,7 +103,7 @@ def test_lockstep_repeats_from_cache_and_restarts_on_a_new_run(host):
         assert wait_for(lambda: node.steps == 3, 30.0) and node.resets == 0
         pub.put(_req(0))  # a new run: the lever starts again from its initial state
         got = replies.get(30.0)
-        fresh = make_sim_controller()
+        fresh = build(LeverControllerSpec())
         assert got.state == fresh.exchange(0, 0.0, _req(0).powertrain, _req(0).intent, True)[1]
         assert node.resets == 1
 
@@ -185,7 +187,7 @@ def test_speed_clock_is_continuous_across_a_change():
 def test_realtime_lever_follows_the_hosts_speed_factor(host):
     """cmd/speed (the web view's speed choice, which the host obeys) paces the lever node as
     well: its loop period and its device's clock; a value the host would refuse is counted."""
-    from cosim.messages import Command
+    from cosim.contracts.messages import Command
 
     ep, bus = host
     bus.token("host")

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from cosim.messages import HapticScene, ReturnForce
+from cosim.contracts.messages import HapticScene, ReturnForce
 from lever import faults
 from lever import kernel as K
 from lever.device import HANDS, ControlParams, DeviceParams, SimLever

@@ -2,7 +2,7 @@
 
 import pytest
 
-from cosim.errors import ParameterError
+from cosim.contracts.errors import ParameterError
 from lever.control import ControlParams, smc_force_N
 from lever.device import DeviceParams
 from lever.human import HandParams

@@ -7,7 +7,7 @@ from __future__ import annotations
 import msgspec
 import pytest
 
-from cosim.messages import PowertrainState, decode, encode
+from cosim.contracts.messages import PowertrainState, decode, encode
 from powertrain.model import Powertrain
 
 # (seconds, powerd_W, tas_m_s, on_ground): a 25 min mission

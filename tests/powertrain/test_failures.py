@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 from powertrain.model import FAILURES, Powertrain
 from powertrain.motor import shaft_from_dc_W
 

@@ -102,7 +102,7 @@ def test_regeneration_limited_by_what_the_battery_accepts():
 
 
 def test_bad_step_inputs_are_user_errors():
-    from cosim.errors import UserError
+    from cosim.contracts.errors import UserError
 
     pt = Powertrain()
     for args in (

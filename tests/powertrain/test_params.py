@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from cosim.errors import ParameterError
+from cosim.contracts.errors import ParameterError
 from powertrain.model import Powertrain
 from powertrain.params import (
     BatteryParams,

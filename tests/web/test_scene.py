@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from cosim.messages import Bump, Graininess, HapticScene, ReturnForce
+from cosim.contracts.messages import Bump, Graininess, HapticScene, ReturnForce
 from lever.mapping import PowerLeverMap
 from web import scene
 

@@ -3,7 +3,14 @@
 import itertools
 import math
 
-from cosim.messages import AircraftState, Command, Event, HapticScene, LeverState, PowertrainState
+from cosim.contracts.messages import (
+    AircraftState,
+    Command,
+    Event,
+    HapticScene,
+    LeverState,
+    PowertrainState,
+)
 from web import panels
 from web.replay import Player
 from web.view import Track, TrackParams, View, topic

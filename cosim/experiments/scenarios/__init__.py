@@ -1,1 +1,1 @@
-"""Short mission variants for experiments (scenario TOML files, read by cosim.scenario)."""
+"""Short mission variants for experiments (scenario TOML files, read by cosim.host.scenario)."""

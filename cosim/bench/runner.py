@@ -18,12 +18,12 @@ from typing import Any
 
 # module path -> short name used in `--only` and in error keys
 PROVIDERS: dict[str, str] = {
-    "lever.bench": "lever",
-    "powertrain.bench": "powertrain",
-    "aircraft.bench": "aircraft",
-    "cosim.bench_bus": "bus",
-    "cosim.bench_mission": "mission",
-    "cosim.bench_experiment": "experiment",
+    "cosim.bench.lever": "lever",
+    "cosim.bench.powertrain": "powertrain",
+    "cosim.bench.aircraft": "aircraft",
+    "cosim.bench.bus": "bus",
+    "cosim.bench.mission": "mission",
+    "cosim.bench.experiment": "experiment",
 }
 
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import time
 
-from cosim.bench import peak_rss_MiB
+from cosim.bench.runner import peak_rss_MiB
 from powertrain.model import Powertrain
 
 

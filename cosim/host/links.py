@@ -1,9 +1,9 @@
 """The host's side of the lever over the bus: `LockstepLink` and `RealtimeLink`.
 
-Both implement the host's `LeverLink` interface (as `InProcessLink` in cosim/mission.py does):
+Both implement the host's `LeverLink` interface (as `InProcessLink` in cosim/host/mission.py does):
 `exchange(step, t_s, pt, intent, cues_on) -> LeverState | None` and `close()`. `None` means
 the lever is lost (its liveliness token is gone, or no valid answer came): the host then uses
-`cosim.failsafe.Failsafe`. A lever controller that comes back (a restarted `cosim lever`) is
+`cosim.host.failsafe.Failsafe`. A lever controller that comes back (a restarted `cosim lever`) is
 taken back at the next exchange, without restarting the host.
 
 - Lockstep: every exchange publishes a `LeverStep` request on host/step and waits for the
@@ -17,12 +17,11 @@ taken back at the next exchange, without restarting the host.
 
 Both also publish the step's powertrain state on host/powertrain and the pilot's intent on
 lever/intent for observers (the web view), and they count link-level events (`events`).
-`Pacer` paces a loop on the wall clock (used by the real-time host and `cosim lever`).
+`cosim.bus.pacing.Pacer` paces the real-time loops.
 """
 
 from __future__ import annotations
 
-import contextlib
 import threading
 import time
 from typing import Any
@@ -30,7 +29,8 @@ from typing import Any
 import numpy as np
 
 from cosim.bus import Bus, BusConfig, open_bus
-from cosim.messages import (
+from cosim.bus.pacing import PriorityLease
+from cosim.contracts.messages import (
     Event,
     HapticScene,
     LeverIntent,
@@ -39,235 +39,6 @@ from cosim.messages import (
     LeverStep,
     PowertrainState,
 )
-
-EXCHANGE_TICKS = 100
-"""Ticks an exchange step (100 Hz at the 10 kHz tick)."""
-
-
-_RR_THREADS: set[int] = set()
-"""Threads raise_priority put in SCHED_RR (a Pacer demotes its thread if the loop saturates)."""
-_SAVED: dict[int, tuple[int, int]] = {}
-"""Thread -> (scheduling policy, niceness) before raise_priority, for restore_priority."""
-
-
-def _set_ordinary(niceness: int) -> None:
-    import os
-
-    try:
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        os.nice(niceness - os.nice(0))
-    except (OSError, AttributeError):
-        pass
-
-
-def _demote(niceness: int = -5) -> None:
-    _set_ordinary(niceness)
-    _RR_THREADS.discard(threading.get_ident())
-
-
-def refresh_other_threads(niceness: int = -5, rr: bool = True) -> None:
-    """Re-apply raise_priority's treatment of the other threads (Zenoh starts a thread or two
-    for each new peer link; call this now and then from a real-time loop)."""
-    _nice_other_threads(niceness, rr)
-
-
-def _nice_other_threads(niceness: int, rr: bool = False) -> None:
-    """Give the process's other threads (Zenoh's I/O and dispatch threads, which deliver the
-    messages a real-time loop waits for) a higher CFS weight too (Linux: nice is per thread);
-    rr=True puts them in SCHED_RR below the loop (priority 5): a Zenoh thread preempted while
-    it holds the GIL would otherwise stall the real-time loop behind it."""
-    import os
-
-    try:
-        me = threading.get_native_id()
-        for tid in os.listdir("/proc/self/task"):
-            if int(tid) == me:
-                continue
-            with contextlib.suppress(OSError):
-                if rr:
-                    os.sched_setscheduler(int(tid), os.SCHED_RR, os.sched_param(5))
-                else:
-                    os.setpriority(os.PRIO_PROCESS, int(tid), niceness)
-    except (OSError, AttributeError, ValueError):
-        pass
-
-
-def raise_priority(niceness: int = -5, realtime: bool = False, others_rr: bool = False) -> str:
-    """Ask the OS to schedule this thread ahead of ordinary ones; returns what was granted
-    ("rr", "nice" or ""). `restore_priority()` undoes it (the links do so on close).
-
-    realtime=True asks for the round-robin real-time class (SCHED_RR, priority 10) for the
-    calling thread, for a paced loop whose work a period is small (the lever node: a cue step
-    and a device step, ~50 us, plus a spin of at most a tenth of the period): such a thread
-    runs before every ordinary one, and Linux's real-time throttling still leaves 5 % of each
-    core to the rest. Measured here on a loaded 2-core machine: pacing lateness p99 0.9 ms
-    with SCHED_RR against 18 ms at nice -5. A `Pacer` whose loop keeps more than half its
-    periods busy (a host at a high speed factor) puts its thread back in the ordinary class,
-    so a saturated loop cannot hold a core. Otherwise (or if SCHED_RR is refused) a higher
-    CFS weight (nice). `others_rr`: the process's other threads (Zenoh's) in SCHED_RR too,
-    below the loop: their work is bounded by the message rate, and one preempted while it
-    holds the GIL would otherwise stall the real-time loop behind it.
-    """
-    import os
-
-    tid = threading.get_ident()
-    try:
-        _SAVED.setdefault(tid, (os.sched_getscheduler(0), os.nice(0)))
-    except (OSError, AttributeError):
-        return ""
-    if realtime:
-        _nice_other_threads(niceness, rr=others_rr)
-        try:
-            os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(10))
-            _RR_THREADS.add(tid)
-            return "rr"
-        except (OSError, AttributeError):
-            pass
-    try:
-        os.nice(niceness - os.nice(0))
-        return "nice"
-    except (OSError, AttributeError):
-        return ""
-
-
-def restore_priority() -> None:
-    """Put the calling thread back where it was before raise_priority."""
-    saved = _SAVED.pop(threading.get_ident(), None)
-    _RR_THREADS.discard(threading.get_ident())
-    if saved is not None:
-        _set_ordinary(saved[1])
-
-
-class _PriorityLease:
-    """Real-time priority only while a loop is live: `renew()` from the loop's thread each
-    step raises its priority (the first time) and keeps it; a watchdog thread puts it back
-    in the ordinary class once no step came for `idle_s` (a finished or failed run, an
-    exception that skipped close()), so no thread keeps SCHED_RR by accident."""
-
-    def __init__(self, idle_s: float = 1.0) -> None:
-        self.idle_s = idle_s
-        self.granted = ""
-        self._native: int | None = None
-        self._last = 0.0
-        self._others_at = 0.0
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._watchdog: threading.Thread | None = None
-
-    def renew(self) -> None:
-        now = time.monotonic()
-        self._last = now
-        if self.granted == "rr" and now - self._others_at > 1.0:
-            # threads Zenoh started since (a new peer's link) join the real-time class too
-            self._others_at = now
-            _nice_other_threads(-5, rr=True)
-        if self._native is None:
-            with self._lock:
-                self.granted = raise_priority(realtime=True, others_rr=True)
-                self._native = threading.get_native_id()
-                self._tid = threading.get_ident()
-            if self._watchdog is None:
-                self._watchdog = threading.Thread(target=self._watch, daemon=True, name="rt-lease")
-                self._watchdog.start()
-
-    def _watch(self) -> None:
-        while not self._stop.wait(self.idle_s / 4):
-            if self._native is not None and time.monotonic() - self._last > self.idle_s:
-                self.release()
-
-    def release(self) -> None:
-        import os
-
-        with self._lock:
-            native, self._native = self._native, None
-            if native is None:
-                return
-            _RR_THREADS.discard(self._tid)
-            saved = _SAVED.pop(self._tid, None)
-            try:
-                os.sched_setscheduler(native, os.SCHED_OTHER, os.sched_param(0))
-                if saved is not None:
-                    os.setpriority(os.PRIO_PROCESS, native, saved[1])
-            except (OSError, AttributeError):
-                pass
-
-    def close(self) -> None:
-        self.release()
-        self._stop.set()
-
-
-class Pacer:
-    """Paces a loop at `period_s` on the wall clock: sleep, then busy-wait the last `spin_s`.
-
-    Deadlines are absolute (start + k * period), so a late step (a 2-4 ms stall of this
-    virtual machine) is caught up by the next ones instead of shifting all that follow; a
-    stall longer than `max_behind_s` resynchronises (the missed steps are counted, not burst).
-    `wait()` returns the lateness of the step it released, in seconds. The default spin,
-    0.5 ms (at most a tenth of the period), covers Linux's sleep overshoot (~0.05-0.1 ms) at
-    10 % of a core at 200 Hz; a longer spin only burns CPU the other processes need.
-    """
-
-    def __init__(self, period_s: float, spin_s: float = 0.0005, max_behind_s: float = 0.1) -> None:
-        if not period_s > 0:
-            raise ValueError(f"period_s={period_s!r}: must be > 0")
-        self.period_s = period_s
-        self.spin_s = min(spin_s, period_s / 10)
-        self.max_behind_s = max_behind_s
-        self.k = 0
-        self.skipped = 0
-        self.lateness_s: list[float] = []
-        self.busy_norm = 0.0
-        """Moving average of the fraction of a period the loop body takes."""
-        self.demoted = False
-        self._t0 = time.perf_counter()
-        self._released: float | None = None
-
-    def reset(self) -> None:
-        self.k = 0
-        self._t0 = time.perf_counter()
-
-    @property
-    def elapsed_s(self) -> float:
-        return time.perf_counter() - self._t0
-
-    def wait(self) -> float:
-        self.k += 1
-        deadline = self._t0 + self.k * self.period_s
-        now = time.perf_counter()
-        if self._released is not None:
-            busy = min((now - self._released) / self.period_s, 1.0)
-            self.busy_norm += 0.02 * (busy - self.busy_norm)
-            if self.busy_norm > 0.5 and threading.get_ident() in _RR_THREADS:
-                _demote()  # a saturated loop must not hold a core in the real-time class
-                self.demoted = True
-        if deadline - now > self.spin_s:
-            time.sleep(deadline - now - self.spin_s)
-        while True:
-            now = time.perf_counter()
-            if now >= deadline:
-                break
-        late = now - deadline
-        if late > self.max_behind_s:
-            missed = int(late // self.period_s)
-            self.skipped += missed
-            self.k += missed
-        self.lateness_s.append(late)
-        if len(self.lateness_s) > 200_000:
-            del self.lateness_s[:100_000]
-        self._released = time.perf_counter()
-        return late
-
-    def stats(self) -> dict[str, float | int]:
-        lat = np.asarray(self.lateness_s) * 1e3
-        if lat.size == 0:
-            return {"steps": 0, "skipped": self.skipped}
-        return {
-            "steps": int(lat.size),
-            "skipped": self.skipped,
-            "lateness_p50_ms": round(float(np.percentile(lat, 50)), 3),
-            "lateness_p99_ms": round(float(np.percentile(lat, 99)), 3),
-            "lateness_max_ms": round(float(lat.max()), 3),
-        }
 
 
 class _BusLink:
@@ -499,7 +270,7 @@ class RealtimeLink(_BusLink):
         priority: bool = True,
     ) -> None:
         super().__init__(bus, reliable=False, publish_powertrain=publish_powertrain)
-        self._lease = _PriorityLease() if priority else None
+        self._lease = PriorityLease() if priority else None
         """The exchanging thread runs in SCHED_RR while it exchanges (see raise_priority: a
         Pacer demotes it if the loop saturates, e.g. at a high speed factor; the lease when
         the exchanges stop)."""

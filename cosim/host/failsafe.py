@@ -24,8 +24,8 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-from cosim.errors import require
-from cosim.messages import Event
+from cosim.contracts.errors import require
+from cosim.contracts.messages import Event
 
 FailsafeState = Literal["ok", "hold", "ramp", "safe", "recover"]
 

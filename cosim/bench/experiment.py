@@ -12,7 +12,8 @@ import os
 import tempfile
 import time
 
-from cosim.experiment import load_experiment, run_experiment
+from cosim.experiments.definition import load_experiment
+from cosim.experiments.runner import run_experiment
 
 
 def bench(quick: bool) -> dict[str, float | int | str]:

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 TICK_HZ = 10_000
 """The lever's control rate (seed paper, section 2.5: T_samp = 0.1 ms)."""
+EXCHANGE_TICKS = 100
+"""Ticks an exchange step (100 Hz at the 10 kHz tick)."""
 
 
 def t_s(tick: int) -> float:

@@ -18,8 +18,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from cosim.clock import TICK_HZ
-from cosim.errors import UserError
+from cosim.contracts.clock import TICK_HZ
+from cosim.contracts.errors import UserError
 
 FAILURES = ("ice", "generator", "battery_string", "motor_derate")
 PILOTS = ("scripted", "web", "external")

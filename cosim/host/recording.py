@@ -1,7 +1,7 @@
 """Recordings: every bus message and model state of a run, in MCAP (Foxglove opens it).
 
 One MCAP channel a key (topic = the bus key, e.g. `flightdeck/default/host/powertrain`), JSON
-messages with a JSON Schema per message type (generated from cosim/messages.py), log time =
+messages with a JSON Schema per message type (generated from cosim/contracts/messages.py), log time =
 simulation time in ns. The file is written in small chunks and flushed as it goes; `close()`
 (called on normal end, Ctrl-C and SIGTERM) writes the index and the footer. A file cut short
 (the process killed) still reads up to its last whole chunk: `read_recording` stops there.
@@ -25,26 +25,10 @@ from mcap.exceptions import McapError
 from mcap.reader import NonSeekingReader
 from mcap.writer import CompressionType, Writer
 
-from cosim import messages
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
+from cosim.contracts.keys import KEY_TYPES
 
-TYPES: dict[str, type] = {
-    t.__name__: t
-    for t in (
-        messages.PowertrainState,
-        messages.AircraftState,
-        messages.LeverIntent,
-        messages.LeverState,
-        messages.HapticScene,
-        messages.Command,
-        messages.DeviceInfo,
-        *(
-            getattr(messages, n)
-            for n in ("Event", "LeverStep", "LeverReply")
-            if hasattr(messages, n)
-        ),
-    )
-}
+TYPES: dict[str, type] = {t.__name__: t for t in KEY_TYPES.values()}
 """Message types a recording can hold, by the schema name written in the file."""
 
 PROFILE = "flightdeck-cosim"

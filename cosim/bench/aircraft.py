@@ -14,7 +14,7 @@ import time
 
 from aircraft.model import Aircraft
 from aircraft.plan import DEFAULT_PLAN
-from cosim.bench import peak_rss_MiB
+from cosim.bench.runner import peak_rss_MiB
 
 
 def _power_W(ac: Aircraft) -> float:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import time
 
-from cosim.bench import peak_rss_MiB
-from cosim.messages import Friction, Graininess, HapticScene, ReturnForce
+from cosim.bench.runner import peak_rss_MiB
+from cosim.contracts.messages import Friction, Graininess, HapticScene, ReturnForce
 from lever.device import SimLever
 
 

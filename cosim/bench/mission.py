@@ -19,7 +19,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from cosim.mission import run_mission
+from cosim.host.mission import run_mission
 
 
 def _factor(summary: dict) -> float:

@@ -1,18 +1,18 @@
 """The host loop: a mission scenario flown by the aircraft, the powertrain and the lever.
 
-Time is integer ticks of 10 kHz (cosim/clock.py). Every exchange step (100 ticks at 100 Hz):
+Time is integer ticks of 10 kHz (cosim/contracts/clock.py). Every exchange step (100 ticks at 100 Hz):
 
 1. due failure injections and repairs are applied to the powertrain;
 2. the pilot gives the hand's intended lever position;
 3. the lever link runs one exchange (cue logic -> scene -> 10 kHz device -> lever state);
 4. the lever position becomes the power demand (lever/mapping.py), through the fail-safe
-   (cosim/failsafe.py) when the lever is lost;
+   (cosim/host/failsafe.py) when the lever is lost;
 5. the powertrain and JSBSim step at 120 Hz on the tick grid up to the next exchange; the
    delivered shaft power drives the propeller (positive) or is regeneration drag (negative);
 6. states go to the observer and the recorder.
 
 The lever link is `InProcessLink` (no bus: the controller is called directly), `LockstepLink`
-or `RealtimeLink` (cosim/links.py: `cosim lever` in a subprocess on loopback). This module
+or `RealtimeLink` (cosim/host/links.py: `cosim lever` in a subprocess on loopback). This module
 imports no bus code unless a bus mode is asked for.
 """
 
@@ -20,18 +20,16 @@ from __future__ import annotations
 
 import math
 import os
-import signal
 import subprocess
-import sys
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
-from cosim.clock import TICK_HZ, steps_due
-from cosim.errors import UserError
-from cosim.messages import (
+from cosim.contracts.clock import TICK_HZ, steps_due
+from cosim.contracts.errors import UserError
+from cosim.contracts.keys import keys
+from cosim.contracts.messages import (
     AircraftState,
     Event,
     HapticScene,
@@ -39,10 +37,12 @@ from cosim.messages import (
     LeverState,
     PowertrainState,
 )
-from cosim.pilots import Pilot, ScriptedPilot
-from cosim.scenario import Scenario, load_scenario
-from lever.controller import LeverController
-from lever.cues import CUE_RULES, CueLogic, CueParams
+from cosim.contracts.spec import encode_spec
+from cosim.host import processes
+from cosim.host.lever_link import InProcessLink, LeverLink, lever_spec, make_controller
+from cosim.host.pilots import Pilot, ScriptedPilot
+from cosim.host.scenario import Scenario, load_scenario
+from lever.cues import CUE_RULES, CueParams
 from lever.mapping import PowerLeverMap
 
 MODES = ("in-process", "lockstep", "realtime")
@@ -55,58 +55,6 @@ Observer = Callable[
 ]
 
 
-class LeverLink(Protocol):
-    def exchange(
-        self,
-        step: int,
-        t_s: float,
-        pt: PowertrainState | None,
-        intent: LeverIntent | None,
-        cues_on: bool = True,
-    ) -> LeverState | None: ...
-
-    def close(self) -> None: ...
-
-
-class InProcessLink:
-    """The lever controller called directly: no bus, no other process."""
-
-    def __init__(self, controller: LeverController) -> None:
-        self.controller = controller
-        self.last_scene: HapticScene | None = None
-        self.healthy = True
-
-    def exchange(self, step, t_s, pt, intent, cues_on=True) -> LeverState:
-        scene, state = self.controller.exchange(step, t_s, pt, intent, cues_on)
-        self.last_scene = scene
-        return state
-
-    def pop_events(self) -> list[Event]:
-        return []
-
-    def stats(self) -> dict[str, Any]:
-        return {"mode": "in-process"}
-
-    def close(self) -> None:
-        pass
-
-
-def make_controller(
-    scenario: Scenario, cue_params: CueParams | None = None, lever_map: PowerLeverMap | None = None
-) -> LeverController:
-    """The lever controller of a scenario: cue logic + simulated lever with its hand and seed."""
-    from lever.device import HANDS, SimLever
-
-    if scenario.hand not in HANDS:
-        raise UserError(f"unknown hand set {scenario.hand!r}: one of {', '.join(sorted(HANDS))}")
-    device = SimLever(
-        hand=HANDS[scenario.hand], seed=scenario.seed, position0_m=scenario.lever_position0_m
-    )
-    return LeverController(
-        CueLogic(cue_params, lever_map), device, exchange_ticks=scenario.exchange_ticks
-    )
-
-
 @dataclass
 class MissionResult:
     summary: dict[str, Any]
@@ -114,19 +62,6 @@ class MissionResult:
     events: list[Event] = field(default_factory=list)
     recording: str | None = None
     interrupted: bool = False
-
-
-class _Keys:
-    """Bus key names (the same strings as cosim.bus.keys, without importing the bus)."""
-
-    def __init__(self, run: str) -> None:
-        p = f"flightdeck/{run}/"
-        self.powertrain = p + "host/powertrain"
-        self.aircraft = p + "host/aircraft"
-        self.events = p + "host/events"
-        self.intent = p + "lever/intent"
-        self.scene = p + "lever/scene"
-        self.state = p + "lever/state"
 
 
 class _Stats:
@@ -140,45 +75,6 @@ class _Stats:
         self.err2_sum = 0.0
         self.err_n = 0
         self.steps = 0
-
-
-def _spawn(cmd: list[str], what: str, quiet: bool = True) -> subprocess.Popen:
-    """`cosim <cmd>` with this interpreter; quiet: stdout dropped, stderr to a temporary file
-    (never a pipe nobody reads, which would block a chatty child once it fills)."""
-    argv = [sys.executable, "-m", "cosim", *cmd]
-    out = subprocess.DEVNULL if quiet else None
-    err = tempfile.TemporaryFile() if quiet else None  # noqa: SIM115 - closed in _stop
-    try:
-        proc = subprocess.Popen(argv, stdout=out, stderr=err)
-    except OSError as exc:
-        raise UserError(f"cannot start {what}: {exc}") from None
-    proc.err_file = err  # type: ignore[attr-defined]
-    return proc
-
-
-def _last_error_line(proc: subprocess.Popen) -> str:
-    f = getattr(proc, "err_file", None)
-    if f is None:
-        return ""
-    f.seek(0)
-    lines = f.read().decode(errors="replace").strip().splitlines()
-    return lines[-1] if lines else ""
-
-
-def _stop(proc: subprocess.Popen | None, timeout_s: float = 3.0) -> None:
-    """Stop a child we started: SIGINT (it closes its bus session), then SIGKILL."""
-    if proc is None:
-        return
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout_s)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout_s)
-    f = getattr(proc, "err_file", None)
-    if f is not None:
-        f.close()
 
 
 def run_mission(
@@ -253,7 +149,7 @@ def run_mission(
             link = host.open_link(mode, web, web_port, procs, quiet, listen)
         host.link = link
         if record is not None:
-            from cosim.recording import Recorder
+            from cosim.host.recording import Recorder
 
             recorder = Recorder(
                 record,
@@ -279,7 +175,7 @@ def run_mission(
                 link.close()
         finally:
             for p in procs:
-                _stop(p)
+                processes.stop(p)
             if host.bus is not None:
                 host.bus.close()
             if recorder is not None:
@@ -322,7 +218,7 @@ class _Host:
         self.cue_params = cue_params
         self.speed = speed
         self.max_time_s = scenario.max_time_s if max_time_s is None else max_time_s
-        self.keys = _Keys(run_id)
+        self.keys = keys(run_id)
         self.run_id = run_id
         self.observer = observer
         self.link: Any = None
@@ -377,11 +273,15 @@ class _Host:
         if mode == "in-process":
             return InProcessLink(make_controller(self.sc, self.cue_params, self.map))
         from cosim.bus import DEFAULT_PORT, BusConfig, open_bus
-        from cosim.links import LockstepLink, RealtimeLink
+        from cosim.host.links import LockstepLink, RealtimeLink
 
         # real time listens on the well-known port when it is free, so that `cosim web` or a
         # real lever started by hand finds the run; otherwise (a second run) any free port
-        port = DEFAULT_PORT if mode == "realtime" and _port_free(DEFAULT_PORT) else _free_port()
+        port = (
+            DEFAULT_PORT
+            if mode == "realtime" and processes.port_free(DEFAULT_PORT)
+            else processes.free_port()
+        )
         endpoint = listen or f"tcp/127.0.0.1:{port}"
         opts = self.bus_options
         try:
@@ -391,7 +291,7 @@ class _Host:
         except Exception as exc:  # taken in the meantime: any free port
             if listen:
                 raise UserError(f"--listen {listen}: cannot listen there ({exc})") from None
-            endpoint = f"tcp/127.0.0.1:{_free_port()}"
+            endpoint = f"tcp/127.0.0.1:{processes.free_port()}"
             self.bus = open_bus(BusConfig(run=self.run_id, listen=(endpoint,), **opts))
         link = (
             LockstepLink(self.bus, publish_powertrain=True)
@@ -400,6 +300,7 @@ class _Host:
         )
         self.info.update(bus_endpoint=endpoint, run=self.run_id)
         # the lever controller: cue logic + the simulated device, or cue logic only (external)
+        spec = lever_spec(self.sc, self.cue_params, self.map)
         cmd = [
             "lever",
             "--mode",
@@ -408,14 +309,8 @@ class _Host:
             endpoint,
             "--run",
             self.run_id,
-            "--hand",
-            self.sc.hand,
-            "--seed",
-            str(self.sc.seed),
-            "--position0",
-            repr(self.sc.lever_position0_m),
-            "--exchange-ticks",
-            str(self.sc.exchange_ticks),
+            "--spec",
+            encode_spec(spec),
         ]
         if mode == "realtime" and self.speed != 1.0:
             cmd += ["--speed", repr(self.speed)]
@@ -423,17 +318,17 @@ class _Host:
             cmd += ["--lease", str(opts["lease_ms"])]
         if self.sc.pilot == "external":
             cmd += ["--device", "external"]  # a real lever on the bus renders the scenes
-        procs.append(_spawn(cmd, "the lever controller (cosim lever)", quiet))
+        procs.append(processes.spawn(cmd, "the lever controller (cosim lever)", quiet))
         self.info["lever_pid"] = procs[-1].pid
         if web:
             wport = web_port or 8080
-            if not _port_free(wport):
+            if not processes.port_free(wport):
                 link.close()
                 raise UserError(
                     f"port {wport} is in use (another web view?): give --web-port or --no-web"
                 )
             procs.append(
-                _spawn(
+                processes.spawn(
                     ["web", "--connect", endpoint, "--run", self.run_id, "--port", str(wport)],
                     "the web view (cosim web)",
                     quiet,
@@ -444,7 +339,7 @@ class _Host:
         deadline = time.monotonic() + 60.0  # a cold start compiles the kernel: seconds
         while not link.wait_for_lever(0.25):
             if lever_proc.poll() is not None or time.monotonic() > deadline:
-                err = _last_error_line(lever_proc) if lever_proc.poll() is not None else ""
+                err = processes.last_error_line(lever_proc) if lever_proc.poll() is not None else ""
                 link.close()
                 raise UserError(
                     f"the lever controller did not come up on {endpoint}"
@@ -456,7 +351,7 @@ class _Host:
             ),
             "events": self.bus.publisher(self.bus.keys.events, Event, reliable=True),
         }
-        from cosim.messages import Command
+        from cosim.contracts.messages import Command
 
         self._cmds = self.bus.subscriber(self.bus.keys.cmd_all, Command, queue_size=256)
         self._web_new: LeverIntent | None = None
@@ -563,7 +458,7 @@ class _Host:
             self._event(t_s, "repair", f.failure)
 
     def run(self) -> None:
-        from cosim.failsafe import Failsafe
+        from cosim.host.failsafe import Failsafe
 
         sc = self.sc
         ac = self.aircraft
@@ -602,7 +497,7 @@ class _Host:
         realtime = self.mode == "realtime"
         pacer = None
         if realtime:
-            from cosim.links import Pacer
+            from cosim.bus.pacing import Pacer
 
             pacer = Pacer(exch / TICK_HZ / self.speed)
         bus_mode = self.bus is not None
@@ -818,25 +713,3 @@ def _audit_error(powertrain: Any) -> float:
         if v is not None:
             return abs(float(v))
     return float("nan")
-
-
-def _port_free(port: int) -> bool:
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        # as a listening server does: a connection of a previous run in TIME_WAIT does not
-        # make the port busy, a listener does
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]

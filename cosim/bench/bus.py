@@ -18,10 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from cosim.bench import peak_rss_MiB
+from cosim.bench.runner import peak_rss_MiB
 from cosim.bus import BusConfig, open_bus
-from cosim.links import LockstepLink, Pacer, RealtimeLink
-from cosim.messages import LeverIntent, LeverState, PowertrainState
+from cosim.bus.pacing import Pacer
+from cosim.contracts.messages import LeverIntent, LeverState, PowertrainState
+from cosim.host.links import LockstepLink, RealtimeLink
 
 RUN = "bench"
 
@@ -111,7 +112,7 @@ def bench_rtt(n: int, paced: bool = True) -> dict[str, float]:
         rtt: list[float] = []
         echoes = bus.subscriber(f"{bus.keys.prefix}/bench/echo", LeverState, fifo=64)
         w = bus.watch("web")
-        proc = _spawn(["-c", f"from cosim.bench_bus import _echo_main; _echo_main({ep!r}, {n})"])
+        proc = _spawn(["-c", f"from cosim.bench.bus import _echo_main; _echo_main({ep!r}, {n})"])
         try:
             if not w.wait_alive(30.0):
                 raise RuntimeError("the echo process did not come up")

@@ -26,7 +26,7 @@ position slews at a human movement speed towards the decided position, and a slo
 loop (the pilot watching where the lever is) makes up for the hand's compliance, the way a
 person pushes a little harder on a stiff lever.
 
-`WorkloadPilot` implements the `Pilot` protocol of `cosim.pilots`:
+`WorkloadPilot` implements the `Pilot` protocol of `cosim.host.pilots`:
 `intent_m(t_s, aircraft, powertrain, lever) -> float`. It also logs what it perceived and
 decided (`events`, `intent_log`) so that an experiment can measure reaction times on the intent.
 """
@@ -41,8 +41,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
-from cosim.errors import ParameterError, require
-from cosim.messages import AircraftState, LeverState, PowertrainState
+from cosim.contracts.errors import ParameterError, require
+from cosim.contracts.messages import AircraftState, LeverState, PowertrainState
 from lever.mapping import PowerLeverMap
 
 DEFAULT_FLYING_LOAD: dict[str, float] = {

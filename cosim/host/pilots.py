@@ -12,8 +12,8 @@ import math
 from collections.abc import Sequence
 from typing import Protocol, runtime_checkable
 
-from cosim.messages import AircraftState, LeverState, PowertrainState
-from cosim.scenario import DemandPoint, Scenario
+from cosim.contracts.messages import AircraftState, LeverState, PowertrainState
+from cosim.host.scenario import DemandPoint, Scenario
 from lever.mapping import PowerLeverMap
 
 

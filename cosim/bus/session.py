@@ -1,0 +1,137 @@
+"""`Bus`: a session with the run's keys and counters, the one object a process uses for the bus.
+
+Every subscriber decodes with `cosim.contracts.messages.decode`: a payload that does not decode is
+counted under its key with the reason and logged (at most once a second a key), never raised.
+Sessions are always closed: use `with open_bus(cfg) as bus:` (a process with a live callback
+subscriber otherwise hangs at exit).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable
+from typing import Any
+
+import msgspec
+import zenoh
+
+from cosim.bus.config import BusConfig, open_session
+from cosim.bus.liveliness import LivelinessWatch
+from cosim.bus.pubsub import _JSON, Publisher, Subscriber, T
+from cosim.bus.stats import BusStats
+from cosim.contracts import messages
+from cosim.contracts.keys import keys
+
+log = logging.getLogger("cosim.bus")
+
+# ------------------------------------------------------------------------------------- Bus
+
+
+class Bus:
+    """A session with the run's keys and counters: the one object a process uses for the bus.
+
+    `with open_bus(cfg) as bus:` closes the session (and every declaration) on exit.
+    """
+
+    def __init__(self, cfg: BusConfig, session: zenoh.Session | None = None) -> None:
+        self.cfg = cfg
+        self.keys = keys(cfg.run)
+        self.stats = BusStats()
+        self.session = session if session is not None else open_session(cfg)
+        self._tokens: list[zenoh.LivelinessToken] = []
+
+    def __enter__(self) -> Bus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if not self.session.is_closed():
+            self.session.close()
+
+    def publisher(
+        self,
+        key: str,
+        kind: type[T],
+        *,
+        reliable: bool = False,
+        observers_only: bool = False,
+        remote_only: bool = False,
+    ) -> Publisher[T]:
+        """`observers_only`: skip the put while no subscriber matches (see Publisher);
+        `remote_only`: to other sessions only (this session's own subscribers never see it)."""
+        return Publisher(
+            self.session,
+            key,
+            kind,
+            self.stats,
+            reliable=reliable,
+            observers_only=observers_only,
+            remote_only=remote_only,
+        )
+
+    def subscriber(
+        self,
+        key: str,
+        kind: type[T],
+        *,
+        callback: Callable[[T, str], None] | None = None,
+        queue_size: int = 0,
+        ring: int | None = None,
+        fifo: int = 0,
+        remote_only: bool = False,
+    ) -> Subscriber[T]:
+        return Subscriber(
+            self.session,
+            key,
+            kind,
+            self.stats,
+            callback=callback,
+            queue_size=queue_size,
+            ring=ring,
+            fifo=fifo,
+            remote_only=remote_only,
+        )
+
+    def token(self, who: str) -> zenoh.LivelinessToken:
+        """Declare this process's liveliness token `alive/<who>` (gone when the session closes)."""
+        tok = self.session.liveliness().declare_token(self.keys.alive(who))
+        self._tokens.append(tok)
+        return tok
+
+    def watch(
+        self, who: str, on_change: Callable[[str, bool], None] | None = None
+    ) -> LivelinessWatch:
+        """Watch `alive/<who>` ("*" for everyone)."""
+        return LivelinessWatch(self.session, self.keys.alive(who), on_change)
+
+    def queryable(self, key: str, reply: Callable[[], msgspec.Struct]) -> Any:
+        """Answer queries on `key` with `reply()` encoded as JSON."""
+
+        def on_query(query: zenoh.Query) -> None:
+            try:
+                query.reply(key, messages.encode(reply()), encoding=_JSON)
+            except Exception:
+                log.exception("queryable %s failed", key)
+
+        return self.session.declare_queryable(key, on_query)
+
+    def query(self, key: str, kind: type[T], timeout_s: float = 1.0) -> list[T]:
+        """Query `key`; the valid answers decoded as `kind` (invalid ones are counted)."""
+        out: list[T] = []
+        for reply in self.session.get(key, timeout=timeout_s):
+            ok = reply.ok
+            if ok is None:
+                self.stats.rejected(key, "error reply")
+                continue
+            try:
+                out.append(messages.decode(kind, ok.payload.to_bytes()))
+                self.stats.received(key)
+            except messages.DecodeError as exc:
+                self.stats.rejected(key, str(exc))
+        return out
+
+
+def open_bus(cfg: BusConfig) -> Bus:
+    return Bus(cfg)

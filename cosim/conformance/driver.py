@@ -1,0 +1,347 @@
+"""Conformance checker of a lever device against the lever protocol (docs/lever-protocol.md).
+
+`check_lever(bus, params)` runs against any device on the bus (the simulated reference device,
+the minimal example, a builder's hardware) and returns a `Report`: one `CheckResult` a rule,
+each with the reason when it fails. The rules, in the order they run:
+
+  discovery       the device's liveliness token `alive/device` is present
+  info            `lever/info` answers a valid DeviceInfo with figures in the protocol's ranges
+  state_decode    every `lever/state` payload decodes as a LeverState (schema, fields, types)
+  state_rate      states arrive at the rate the info announces (within RATE_TOLERANCE)
+  state_sequence  seq goes up by 1 a message (losses below MAX_LOSS), t_s increases
+  state_ranges    position within the stroke, forces within the announced limits, known faults
+  idle_neutral    without a scene, no pattern force (force_ref_N ~ 0)
+  return_force    a constant-return-force scene: force_ref_N = -force_N
+  bump            a bump scene: force_ref_N follows Eq. 8 at the reported position
+  force_limit     a scene asking for 3x the force limit: |force_ref_N| stays within the limit
+  invalid_scene   undecodable scenes are not accepted: the device fades as if no scene came,
+                  and keeps publishing
+  fade            scenes stop: the pattern force is gone within FADE_DEADLINE_S (100 ms) of the
+                  last scene (the watchdog's timeout and the fade together)
+
+The checker sends scenes and a simulated hand's intent (`lever/intent`: mid-stroke, so a
+simulated device is away from its stops; a real device ignores it) at SCENE_RATE_HZ. Expected
+forces are computed here from the pattern formulas, at the position the device reports in
+the same state message, so the hand (simulated or real) may move while the checks run.
+Timing is by the checker's wall clock at arrival: bus latency on a LAN (~1 ms) is inside
+the margins below.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import msgspec
+
+from cosim.bus import Bus
+from cosim.conformance.rules import (
+    FADE_DEADLINE_S,
+    CheckParams,
+    Report,
+    StateLog,
+    bump_force_N,
+    check_info,
+    check_stream,
+    compare,
+    fade_time,
+)
+from cosim.contracts.messages import (
+    Bump,
+    DeviceInfo,
+    HapticScene,
+    LeverIntent,
+    LeverState,
+    ReturnForce,
+)
+
+
+class _Driver:
+    """Sends scenes and intents at the scene rate from its own thread; scene None = send none."""
+
+    def __init__(self, bus: Bus, rate_Hz: float, intent_m: float) -> None:
+        k = bus.keys
+        self._scene_pub = bus.publisher(k.scene, HapticScene)
+        self._intent_pub = bus.publisher(k.intent, LeverIntent)
+        self._period = 1.0 / rate_Hz
+        self._lock = threading.Lock()
+        self._scene: HapticScene | None = None
+        self._raw: bytes | None = None
+        self._intent_m = intent_m
+        self.last_scene_s: float | None = None
+        """time.monotonic() when the last valid scene was sent."""
+        self._stop = threading.Event()
+        self._t0 = time.monotonic()
+        self._thread = threading.Thread(target=self._loop, name="check-lever-driver", daemon=True)
+        self._thread.start()
+
+    def send(self, scene: HapticScene | None = None, raw: bytes | None = None) -> None:
+        """From now on send `scene` (or the raw payload `raw`, or nothing) every period."""
+        with self._lock:
+            self._scene, self._raw = scene, raw
+        self._tick()
+
+    def _tick(self) -> None:
+        with self._lock:
+            scene, raw, x = self._scene, self._raw, self._intent_m
+        t = time.monotonic() - self._t0
+        self._intent_pub.put(LeverIntent(position_m=x, source="experiment"), t_s=t)
+        if scene is not None:
+            self._scene_pub.put(scene, t_s=t)
+            with self._lock:
+                self.last_scene_s = time.monotonic()
+        elif raw is not None:
+            self._scene_pub.put_raw(raw)
+
+    def _loop(self) -> None:
+        next_s = time.monotonic()
+        while not self._stop.is_set():
+            next_s += self._period
+            self._stop.wait(max(0.0, next_s - time.monotonic()))
+            if not self._stop.is_set():
+                self._tick()
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=1.0)
+        self._scene_pub.undeclare()
+        self._intent_pub.undeclare()
+
+
+def _wait(s: float) -> float:
+    time.sleep(s)
+    return time.monotonic()
+
+
+def check_lever(bus: Bus, params: CheckParams | None = None) -> Report:
+    """Run every rule against the device on `bus`'s run; never raises for a bad device."""
+    p = params or CheckParams()
+    k = bus.keys
+    report = Report(run=bus.cfg.run)
+
+    watch = bus.watch("device")
+    if not watch.wait_alive(p.discovery_timeout_s):
+        report.add(
+            "discovery",
+            False,
+            f"no liveliness token {k.alive('device')} within {p.discovery_timeout_s:g} s "
+            "(is the device connected to this bus, with the same run id?)",
+        )
+        watch.undeclare()
+        return report
+    report.add("discovery", True, f"{', '.join(watch.alive_keys())}")
+
+    infos: list[DeviceInfo] = []
+    deadline = time.monotonic() + p.info_timeout_s
+    while not infos and time.monotonic() < deadline:
+        infos = bus.query(k.info, DeviceInfo, timeout_s=min(1.0, p.info_timeout_s))
+    if not infos:
+        why = bus.stats.get(k.info).last_reason
+        report.add(
+            "info",
+            False,
+            f"no valid DeviceInfo from {k.info} within {p.info_timeout_s:g} s"
+            + (f": {why}" if why else ""),
+        )
+        watch.undeclare()
+        return report
+    info = infos[0]
+    report.info = msgspec.structs.asdict(info)
+    if not check_info(report, info):
+        watch.undeclare()
+        return report
+
+    log = StateLog()
+    sub = bus.subscriber(k.state, LeverState, callback=log.on_state)
+    driver = _Driver(bus, p.scene_rate_Hz, 0.5 * info.stroke_m)
+    try:
+        _run_scenes(report, p, info, bus, log, driver)
+    finally:
+        driver.stop()
+        sub.undeclare()
+        watch.undeclare()
+    return report
+
+
+def _run_scenes(
+    report: Report, p: CheckParams, info: DeviceInfo, bus: Bus, log: StateLog, driver: _Driver
+) -> None:
+    k = bus.keys
+    stream_report = report
+    report = Report(run=stream_report.run)
+    t_start = time.monotonic()
+    # Idle: no scene. The stream's rate, sequence and ranges are judged on everything
+    # received until the end; idle neutrality on the second half of this window.
+    t_idle_half = _wait(p.idle_s / 2)
+    t_idle_end = _wait(p.idle_s / 2)
+    idle = log.between(t_idle_half, t_idle_end)
+    if not idle:
+        report.add("idle_neutral", False, f"no state received in {p.idle_s:g} s")
+    else:
+        worst = max(abs(r.state.force_ref_N) for r in idle)
+        report.add(
+            "idle_neutral",
+            worst <= p.neutral_N,
+            f"|force_ref_N| up to {worst:.2f} N without a scene (neutral: <= {p.neutral_N:g} N)",
+        )
+
+    f_test = min(10.0, 0.5 * info.force_limit_N)
+
+    # Return force over the whole stroke.
+    if "return_force" in info.patterns:
+        driver.send(
+            HapticScene(return_force=ReturnForce(force_N=f_test, onset_m=0.0), cues=("check",))
+        )
+        t0 = _wait(p.settle_s)
+        t1 = _wait(p.hold_s)
+        compare(
+            report,
+            "return_force",
+            p,
+            log.between(t0, t1),
+            lambda s: -f_test,
+            f"return force {f_test:g} N",
+        )
+    else:
+        report.add("return_force", True, "skipped: the device does not render return_force")
+
+    # A bump next to where the lever rests: a neutral scene first (the return force is gone,
+    # a hand returns to where it was), then a bump one width away, wide enough that the hand
+    # pushed back by it stays on its flank.
+    if "bump" in info.patterns and info.max_bumps >= 1:
+        driver.send(HapticScene(cues=("check",)))
+        _wait(p.settle_s)
+        rest = log.between(time.monotonic() - 0.05)
+        x0 = rest[-1].state.position_m if rest else 0.5 * info.stroke_m
+        width = max(0.2 * info.stroke_m, 0.005)
+        side = 1.0 if x0 + width <= info.stroke_m else -1.0
+        bump = Bump(center_m=x0 + side * width, width_m=width, max_N=f_test)
+        driver.send(HapticScene(bumps=(bump,), cues=("check",)))
+        t0 = _wait(p.settle_s)
+        t1 = _wait(p.hold_s)
+        compare(
+            report,
+            "bump",
+            p,
+            log.between(t0, t1),
+            lambda s: bump_force_N(s.position_m, bump.center_m, bump.width_m, bump.max_N),
+            f"bump {f_test:g} N (Eq. 8)",
+            min_expected_N=0.2 * f_test,
+        )
+    else:
+        report.add("bump", True, "skipped: the device does not render bumps")
+
+    # Ask for three times the force limit: the device clamps (or rejects the scene and fades).
+    driver.send(
+        HapticScene(return_force=ReturnForce(force_N=3 * info.force_limit_N), cues=("check",))
+    )
+    t0 = time.monotonic()
+    t1 = _wait(p.settle_s + p.hold_s)
+    rx = log.between(t0, t1)
+    if not rx:
+        report.add("force_limit", False, "no state received while the over-limit scene was applied")
+    else:
+        worst = max(abs(r.state.force_ref_N) for r in rx)
+        limit = info.force_limit_N + p.force_tol_N
+        report.add(
+            "force_limit",
+            worst <= limit,
+            f"|force_ref_N| up to {worst:.2f} N with a scene asking {3 * info.force_limit_N:g} N "
+            f"(force_limit_N {info.force_limit_N:g} N)",
+        )
+
+    deadline_s = FADE_DEADLINE_S + p.latency_margin_s
+
+    # Invalid scenes: a valid one first, then only garbage (wrong JSON, wrong schema, a bump
+    # with a string for a number). None of them may count as a scene.
+    rf = HapticScene(return_force=ReturnForce(force_N=f_test), cues=("check",))
+    driver.send(rf)
+    _wait(p.settle_s)
+    garbage = [
+        b"{not json",
+        b'{"schema":999,"seq":0,"t_s":0.0}',
+        b'{"schema":1,"seq":1,"t_s":0.0,"bumps":[{"center_m":"x","width_m":0.01,"max_N":5}]}',
+    ]
+    driver.send(None)
+    t_last = driver.last_scene_s or time.monotonic()
+    end = t_last + p.watch_s
+    i = 0
+    while time.monotonic() < end:
+        bus_raw = garbage[i % len(garbage)]
+        driver.send(None, raw=bus_raw)
+        i += 1
+        time.sleep(1.0 / p.scene_rate_Hz)
+    driver.send(None)
+    rx = log.between(t_last, end)
+    tf = fade_time(rx, t_last, p.neutral_N)
+    alive = len(rx) >= 0.5 * info.state_rate_Hz * p.watch_s
+    if not alive:
+        report.add(
+            "invalid_scene", False, f"only {len(rx)} states in {p.watch_s:g} s of invalid scenes"
+        )
+    elif tf is None or tf > deadline_s:
+        got = "never faded" if tf is None else f"neutral after {tf * 1e3:.0f} ms"
+        report.add(
+            "invalid_scene",
+            False,
+            f"with only invalid scenes arriving the device {got} (allowed {deadline_s * 1e3:.0f} ms): "
+            "an invalid scene must not feed the watchdog",
+        )
+    else:
+        report.add(
+            "invalid_scene", True, f"{i} invalid scenes ignored; neutral after {tf * 1e3:.0f} ms"
+        )
+
+    # Fade: a valid scene, then nothing.
+    driver.send(rf)
+    t0 = _wait(p.settle_s)
+    before = log.between(t0 - 0.1, t0)
+    driver.send(None)
+    t_last = driver.last_scene_s or t0
+    end = t_last + p.watch_s
+    time.sleep(max(0.0, end - time.monotonic()))
+    rx = log.between(t_last, end)
+    applied = bool(before) and max(abs(r.state.force_ref_N) for r in before) > p.neutral_N
+    tf = fade_time(rx, t_last, p.neutral_N)
+    if not applied:
+        report.add(
+            "fade", False, "inconclusive: the return-force scene was not rendered before the fade"
+        )
+    elif not rx:
+        report.add("fade", False, "no state received after the scenes stopped")
+    elif tf is None or tf > deadline_s:
+        last_f = rx[-1].state.force_ref_N
+        if tf is None:
+            got = (
+                f"still rendering patterns {p.watch_s * 1e3:.0f} ms after the last scene "
+                f"(force_ref_N {last_f:+.2f} N)"
+            )
+        else:
+            got = f"neutral only {tf * 1e3:.0f} ms after the last scene"
+        report.add(
+            "fade",
+            False,
+            f"{got}; allowed {FADE_DEADLINE_S * 1e3:.0f} ms (+{p.latency_margin_s * 1e3:.0f} ms "
+            f"measurement margin) for the watchdog ({info.scene_timeout_s * 1e3:.0f} ms here) "
+            "and the fade together",
+            fade_s=None if tf is None else round(tf, 4),
+        )
+    else:
+        report.add(
+            "fade",
+            True,
+            f"neutral {tf * 1e3:.0f} ms after the last scene (allowed {deadline_s * 1e3:.0f} ms)",
+            fade_s=round(tf, 4),
+        )
+
+    # The stream over the whole check (decode failures counted by the bus), reported first.
+    st = bus.stats.get(k.state)
+    stream_report.add(
+        "state_decode",
+        st.rejected == 0 and st.received > 0,
+        f"{st.rejected} of {st.received} state payloads rejected"
+        + (f" (last: {st.last_reason})" if st.rejected else ""),
+        rejected=st.rejected,
+    )
+    check_stream(stream_report, p, info, log.between(t_start), time.monotonic() - t_start)
+    stream_report.results.extend(report.results)

@@ -1,0 +1,389 @@
+"""The rules of the lever protocol's conformance check (docs/lever-protocol.md), pure: the
+device's info and a log of the states it published -> verdicts in a `Report`. The driver
+(cosim/conformance/driver.py) does the bus and the timing.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import threading
+import time
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from cosim.contracts.errors import require
+from cosim.contracts.messages import (
+    DeviceInfo,
+    LeverState,
+)
+from lever import faults
+
+PROTOCOL_PATTERNS = ("friction", "bump", "graininess", "return_force")
+"""Every pattern name the protocol knows (DeviceInfo.patterns is a subset)."""
+
+# Ranges the protocol allows (docs/lever-protocol.md, "DeviceInfo").
+STATE_RATE_RANGE_HZ = (100.0, 1000.0)
+SCENE_TIMEOUT_RANGE_S = (0.02, 0.09)
+"""A device's scene watchdog timeout: at least two periods of a 100 Hz sender, and short
+enough to leave time for the fade."""
+FADE_DEADLINE_S = 0.1
+"""The pattern force must be gone this long after the last valid scene."""
+"""The pattern force must be gone this long after the scene watchdog expires."""
+STROKE_RANGE_M = (0.01, 1.0)
+FORCE_LIMIT_RANGE_N = (1.0, 500.0)
+
+
+def bump_force_N(x_m: float, center_m: float, width_m: float, max_N: float) -> float:
+    """Gaussian bump by the lateral force field (seed paper, Eq. 8), + towards full power.
+
+    The paper's F_b(x) = -F_b_max u exp((1 - u^2)/2), u = (x - p_b)/w_b, is the force the
+    pilot pushes against while climbing (the resistance); the force felt at the handle, in
+    the protocol's sign convention, is its opposite: peak -F_b_max at x = p_b - w_b (climbing
+    towards full power is resisted) and +F_b_max at x = p_b + w_b.
+    """
+    u = (x_m - center_m) / width_m
+    return max_N * u * math.exp(0.5 * (1.0 - u * u))
+
+
+@dataclass(frozen=True, slots=True)
+class CheckParams:
+    """How long and how strictly to check. The defaults take about 6 s."""
+
+    discovery_timeout_s: float = 5.0
+    info_timeout_s: float = 2.0
+    scene_rate_Hz: float = 50.0
+    """Rate at which the checker sends scenes and intents (the protocol's range: 20-100 Hz)."""
+    idle_s: float = 1.0
+    """Time with no scene (rate, ranges and idle neutrality are measured here first)."""
+    settle_s: float = 0.25
+    """Time a device may take to ramp to a new scene before its force is compared."""
+    hold_s: float = 0.4
+    """Time a test scene is compared after settling."""
+    watch_s: float = 0.5
+    """Time the fade is watched after the last scene (must exceed FADE_DEADLINE_S)."""
+    rate_tolerance: float = 0.10
+    """Measured state rate within +-10 % of DeviceInfo.state_rate_Hz."""
+    max_loss: float = 0.01
+    """Fraction of state messages that may be lost (seq gaps)."""
+    force_tol_N: float = 0.5
+    force_tol_rel: float = 0.05
+    """A force matches when within max(force_tol_N, force_tol_rel x expected)."""
+    neutral_N: float = 0.2
+    """|force_ref_N| at most this is neutral (no pattern force)."""
+    latency_margin_s: float = 0.025
+    """Allowance on the fade deadline for what the checker's clock adds: bus latency (~1 ms),
+    the state period (5 ms at 200 Hz) and scheduling jitter on a loaded machine."""
+    position_margin_m: float = 0.002
+    """Position may exceed the stroke by this much (end-stop compliance)."""
+    max_speed_m_s: float = 5.0
+    known_faults: int = sum(faults.NAMES)
+    """Bit mask of the fault bits the protocol defines (lever/faults.py)."""
+
+    def __post_init__(self) -> None:
+        require(
+            self.discovery_timeout_s > 0, "discovery_timeout_s", self.discovery_timeout_s, "> 0"
+        )
+        require(
+            20 <= self.scene_rate_Hz <= 100, "scene_rate_Hz", self.scene_rate_Hz, "in [20, 100] Hz"
+        )
+        require(self.idle_s >= 0.3, "idle_s", self.idle_s, ">= 0.3 s")
+        require(self.settle_s > 0, "settle_s", self.settle_s, "> 0")
+        require(self.hold_s > 0, "hold_s", self.hold_s, "> 0")
+        require(
+            self.watch_s > 2 * FADE_DEADLINE_S,
+            "watch_s",
+            self.watch_s,
+            f"> {2 * FADE_DEADLINE_S:g} s",
+        )
+        require(0 < self.rate_tolerance < 1, "rate_tolerance", self.rate_tolerance, "in (0, 1)")
+
+
+@dataclass
+class CheckResult:
+    name: str
+    passed: bool
+    reason: str = ""
+    """Why it failed (or what was measured when it passed)."""
+    figures: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class Report:
+    run: str
+    info: dict[str, Any] | None = None
+    results: list[CheckResult] = field(default_factory=list)
+
+    @property
+    def passed(self) -> bool:
+        return bool(self.results) and all(r.passed for r in self.results)
+
+    def add(self, name: str, passed: bool, reason: str = "", **figures: Any) -> CheckResult:
+        r = CheckResult(name, passed, reason, figures)
+        self.results.append(r)
+        return r
+
+    def failures(self) -> list[CheckResult]:
+        return [r for r in self.results if not r.passed]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "passed": self.passed,
+            "run": self.run,
+            "info": self.info,
+            "checks": [asdict(r) for r in self.results],
+        }
+
+    def format(self) -> str:
+        lines = [f"lever conformance, run {self.run!r}"]
+        if self.info:
+            i = self.info
+            lines.append(
+                f"device {i['device_id']} ({i['kind']}): stroke {i['stroke_m'] * 1e3:.0f} mm, "
+                f"force limit {i['force_limit_N']:g} N, state {i['state_rate_Hz']:g} Hz, "
+                f"scene timeout {i['scene_timeout_s'] * 1e3:.0f} ms"
+            )
+        width = max((len(r.name) for r in self.results), default=0)
+        for r in self.results:
+            lines.append(f"  {'PASS' if r.passed else 'FAIL'}  {r.name:<{width}}  {r.reason}")
+        n_fail = len(self.failures())
+        lines.append(
+            "conformant"
+            if self.passed
+            else f"NOT conformant: {n_fail} of {len(self.results)} checks failed"
+        )
+        return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------ recording
+
+
+@dataclass(slots=True)
+class Rx:
+    rx_s: float
+    state: LeverState
+
+
+class StateLog:
+    """Every valid LeverState with its arrival time (monotonic), from a callback subscriber."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self.items: list[Rx] = []
+
+    def on_state(self, msg: LeverState, _key: str) -> None:
+        rx = Rx(time.monotonic(), msg)
+        with self._lock:
+            self.items.append(rx)
+
+    def between(self, t0: float, t1: float = math.inf) -> list[Rx]:
+        with self._lock:
+            return [r for r in self.items if t0 <= r.rx_s < t1]
+
+    def latest(self) -> Rx | None:
+        with self._lock:
+            return self.items[-1] if self.items else None
+
+
+# --------------------------------------------------------------------------------- checks
+
+
+def tolerance_N(p: CheckParams, expected_N: float) -> float:
+    return max(p.force_tol_N, p.force_tol_rel * abs(expected_N))
+
+
+def check_info(report: Report, info: DeviceInfo) -> bool:
+    problems = []
+    lo, hi = STROKE_RANGE_M
+    if not lo <= info.stroke_m <= hi:
+        problems.append(f"stroke_m={info.stroke_m:g} outside [{lo:g}, {hi:g}] m")
+    lo, hi = FORCE_LIMIT_RANGE_N
+    if not lo <= info.force_limit_N <= hi:
+        problems.append(f"force_limit_N={info.force_limit_N:g} outside [{lo:g}, {hi:g}] N")
+    if info.force_peak_N < info.force_limit_N:
+        problems.append(
+            f"force_peak_N={info.force_peak_N:g} below force_limit_N={info.force_limit_N:g}"
+        )
+    lo, hi = STATE_RATE_RANGE_HZ
+    if not lo <= info.state_rate_Hz <= hi:
+        problems.append(f"state_rate_Hz={info.state_rate_Hz:g} outside [{lo:g}, {hi:g}] Hz")
+    if info.control_rate_Hz < info.state_rate_Hz:
+        problems.append(f"control_rate_Hz={info.control_rate_Hz:g} below state_rate_Hz")
+    lo, hi = SCENE_TIMEOUT_RANGE_S
+    if not lo <= info.scene_timeout_s <= hi:
+        problems.append(f"scene_timeout_s={info.scene_timeout_s:g} outside [{lo:g}, {hi:g}] s")
+    unknown = [x for x in info.patterns if x not in PROTOCOL_PATTERNS]
+    if unknown:
+        problems.append(f"unknown patterns {unknown}")
+    if info.max_bumps < 0:
+        problems.append(f"max_bumps={info.max_bumps} negative")
+    if not info.device_id:
+        problems.append("empty device_id")
+    ok = not problems
+    report.add(
+        "info",
+        ok,
+        "; ".join(problems)
+        if problems
+        else f"{info.kind} {info.device_id}, patterns {', '.join(info.patterns)}",
+    )
+    return ok
+
+
+def check_stream(
+    report: Report, p: CheckParams, info: DeviceInfo, rx: list[Rx], window_s: float
+) -> None:
+    """state_rate, state_sequence, state_ranges over the received states `rx`."""
+    n = len(rx)
+    if n < 3:
+        report.add("state_rate", False, f"{n} states in {window_s:.2f} s")
+        report.add("state_sequence", False, "too few states to check")
+        report.add("state_ranges", False, "too few states to check")
+        return
+    span = rx[-1].rx_s - rx[0].rx_s
+    rate = (n - 1) / span if span > 0 else math.inf
+    want = info.state_rate_Hz
+    ok = abs(rate - want) <= p.rate_tolerance * want
+    report.add(
+        "state_rate",
+        ok,
+        f"{rate:.1f} Hz measured, info says {want:g} Hz (allowed +-{p.rate_tolerance * 100:g} %)",
+        rate_Hz=round(rate, 2),
+    )
+
+    seqs = [r.state.seq for r in rx]
+    ts = [r.state.t_s for r in rx]
+    back = sum(1 for a, b in itertools.pairwise(seqs) if b <= a)
+    lost = sum(b - a - 1 for a, b in itertools.pairwise(seqs) if b > a + 1)
+    t_back = sum(1 for a, b in itertools.pairwise(ts) if b <= a)
+    expected = seqs[-1] - seqs[0] + 1
+    loss = lost / expected if expected > 0 else 0.0
+    problems = []
+    if back:
+        problems.append(f"seq went back or repeated {back} times")
+    if loss > p.max_loss:
+        problems.append(
+            f"{lost} of {expected} states lost ({loss * 100:.1f} %, allowed {p.max_loss * 100:g} %)"
+        )
+    if t_back:
+        problems.append(f"t_s did not increase {t_back} times")
+    report.add(
+        "state_sequence",
+        not problems,
+        "; ".join(problems) or f"{n} states, {lost} lost, seq and t_s increasing",
+        lost=lost,
+    )
+
+    problems = []
+    pm = p.position_margin_m
+    force_max = info.force_limit_N + p.force_tol_N
+    peak_max = info.force_peak_N + p.force_tol_N
+    counts: dict[str, tuple[int, str]] = {}
+
+    def bad(rule: str, text: str) -> None:
+        c, first = counts.get(rule, (0, text))
+        counts[rule] = (c + 1, first)
+
+    for r in rx:
+        s = r.state
+        if not -pm <= s.position_m <= info.stroke_m + pm:
+            bad(
+                "position",
+                f"position_m={s.position_m:.4f} outside [0, {info.stroke_m:g}] m (stroke)",
+            )
+        if abs(s.velocity_m_s) > p.max_speed_m_s:
+            bad(
+                "velocity",
+                f"|velocity_m_s|={abs(s.velocity_m_s):.3g} above {p.max_speed_m_s:g} m/s",
+            )
+        if abs(s.force_ref_N) > force_max:
+            bad(
+                "force_ref",
+                f"|force_ref_N|={abs(s.force_ref_N):.3g} above force_limit_N={info.force_limit_N:g}",
+            )
+        if abs(s.motor_force_N) > peak_max:
+            bad(
+                "motor_force",
+                f"|motor_force_N|={abs(s.motor_force_N):.3g} above force_peak_N={info.force_peak_N:g}",
+            )
+        if abs(s.force_meas_N) > 3 * peak_max:
+            bad("force_meas", f"|force_meas_N|={abs(s.force_meas_N):.3g} above 3 x force_peak_N")
+        if s.faults < 0 or s.faults & ~p.known_faults:
+            bad("faults", f"faults={s.faults:#x} has bits the protocol does not define")
+        if s.step != -1:
+            bad("step", f"step={s.step} (a real-time device reports -1)")
+    for _rule, (c, first) in counts.items():
+        problems.append(f"{first} ({c} of {n} states)" if c > 1 else first)
+    seen = 0
+    for r in rx:
+        seen |= r.state.faults
+    seen_txt = f"; faults seen: {', '.join(faults.names(seen))}" if seen else ""
+    report.add(
+        "state_ranges",
+        not problems,
+        ("; ".join(problems) or f"{n} states within range") + seen_txt,
+        faults_seen=seen,
+    )
+
+
+def compare(
+    report: Report,
+    name: str,
+    p: CheckParams,
+    rx: list[Rx],
+    expected: Any,
+    what: str,
+    min_expected_N: float = 0.0,
+) -> None:
+    """Compare each state's force_ref_N with expected(state); pass if >= 90 % match."""
+    if len(rx) < 3:
+        report.add(name, False, f"only {len(rx)} states while the {what} scene was applied")
+        return
+    errors = []
+    worst: tuple[float, float, float, float] | None = None
+    exp_mag = []
+    for r in rx:
+        e = expected(r.state)
+        exp_mag.append(abs(e))
+        err = r.state.force_ref_N - e
+        errors.append(abs(err) <= tolerance_N(p, e))
+        if worst is None or abs(err) > abs(worst[0]):
+            worst = (err, r.state.force_ref_N, e, r.state.position_m)
+    frac = sum(errors) / len(errors)
+    med_mag = sorted(exp_mag)[len(exp_mag) // 2]
+    assert worst is not None
+    err, got, want, x = worst
+    if med_mag < min_expected_N:
+        xs = sorted(r.state.position_m for r in rx)
+        report.add(
+            name,
+            False,
+            f"inconclusive: the lever sat where the {what} asks for only {med_mag:.2f} N "
+            f"(median position {xs[len(xs) // 2] * 1e3:.1f} mm)",
+        )
+        return
+    ok = frac >= 0.9
+    detail = (
+        f"force_ref_N {got:+.2f} N where {want:+.2f} N is expected at {x * 1e3:.1f} mm; "
+        f"{frac * 100:.0f} % of {len(rx)} states within tolerance"
+    )
+    report.add(
+        name,
+        ok,
+        detail if not ok else f"{what}: {frac * 100:.0f} % of {len(rx)} states match",
+        match=round(frac, 3),
+    )
+
+
+def fade_time(rx: list[Rx], t_last: float, neutral_N: float) -> float | None:
+    """Seconds from t_last to the first state after which every state is neutral; None: never."""
+    last_bad = None
+    for r in rx:
+        if abs(r.state.force_ref_N) > neutral_N:
+            last_bad = r
+    if last_bad is None:
+        return 0.0
+    after = [r for r in rx if r.rx_s > last_bad.rx_s]
+    if not after:
+        return None
+    return after[0].rx_s - t_last

@@ -1,0 +1,65 @@
+"""The layering of docs/architecture.md holds: the import-linter contracts in pyproject.toml
+are kept, and they are live (taking one allowed import out of a contract breaks it)."""
+
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+LINT = Path(sys.executable).with_name("lint-imports")
+
+
+def lint(config: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [str(LINT), "--no-cache", "--config", str(config)],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def contracts() -> list[dict]:
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]["contracts"]
+
+
+def _toml(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return '"' + str(value) + '"'
+
+
+def write_config(path: Path, contract_list: list[dict]) -> Path:
+    top = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
+    lines = ["[tool.importlinter]"]
+    lines += [f"{k} = {_toml(v)}" for k, v in top.items() if k != "contracts"]
+    for c in contract_list:
+        lines.append("\n[[tool.importlinter.contracts]]")
+        lines += [f"{k} = {_toml(v)}" for k, v in c.items()]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_the_contracts_are_kept():
+    r = lint(ROOT / "pyproject.toml")
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert f"Contracts: {len(contracts())} kept, 0 broken" in r.stdout
+
+
+def test_a_contract_is_live(tmp_path):
+    """lever.node talks to the bus; once it is no longer an allowed importer of cosim.bus,
+    the contract breaks and names that import."""
+    bus = next(c for c in contracts() if c.get("protected_modules") == ["cosim.bus"])
+    assert "lever.node" in bus["allowed_importers"]
+    narrowed = dict(
+        bus, allowed_importers=[m for m in bus["allowed_importers"] if m != "lever.node"]
+    )
+    r = lint(write_config(tmp_path / "narrowed.toml", [narrowed]))
+    assert r.returncode != 0, r.stdout
+    assert "BROKEN" in r.stdout and "lever.node" in r.stdout and "cosim.bus" in r.stdout
+    # the same contract, unchanged, is kept: the break is that one import
+    r = lint(write_config(tmp_path / "same.toml", [bus]))
+    assert r.returncode == 0, r.stdout + r.stderr
