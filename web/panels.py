@@ -11,7 +11,8 @@ from __future__ import annotations
 import html
 import math
 
-from web.scene import FLOW_CASE_RGB, FLOW_CASE_TEXT
+from cosim.contracts.messages import FLOW_CASE_TEXT
+from web.scene import FLOW_CASE_RGB
 from web.view import PEERS, Snapshot
 
 _FONT = "font-family:ui-monospace,Menlo,Consolas,monospace;font-size:12px;line-height:1.45"

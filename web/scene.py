@@ -30,16 +30,6 @@ FLOW_CASE_RGB: dict[str, tuple[int, int, int]] = {
 }
 """Trail colour by the paper's Figure 2 power-flow case."""
 
-FLOW_CASE_TEXT: dict[str, str] = {
-    "a": "ICE+generator drive the motor",
-    "b": "ICE+generator drive the motor and charge the battery",
-    "c": "ICE+generator and battery drive the motor",
-    "d": "battery alone drives the motor",
-    "e": "regeneration; ICE+generator also charge the battery",
-    "f": "regeneration alone charges the battery",
-    "": "no power flow case (idle)",
-}
-"""The paper's Figure 2 captions, shortened."""
 
 
 # ---- attitude ---------------------------------------------------------------------------------

@@ -26,6 +26,20 @@ SCHEMA = 1
 BatStat = Literal["normal", "low", "empty"]
 FlowCase = Literal["a", "b", "c", "d", "e", "f", ""]
 
+FLOW_CASE_TEXT: dict[str, str] = {
+    "a": "ICE+generator drive the motor",
+    "b": "ICE+generator drive the motor and charge the battery",
+    "c": "ICE+generator and battery drive the motor",
+    "d": "battery alone drives the motor",
+    "e": "regeneration; ICE+generator also charge the battery",
+    "f": "regeneration alone charges the battery",
+    "": "no power flow case (idle)",
+}
+"""The power-flow cases of the seed paper's Figure 2 (its captions, shortened); "" is none.
+The powertrain classifies its state into one of them (powertrain.model.Powertrain.step)."""
+FLOW_CASES: tuple[str, ...] = tuple(c for c in FLOW_CASE_TEXT if c)
+"""The cases a to f (keys of `time_in_flow_case_s`)."""
+
 
 class Msg(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):
     schema: int = SCHEMA

@@ -4,7 +4,9 @@ called directly (`InProcessLink`), and the spec the host builds its lever contro
 The bus links (`LockstepLink`, `RealtimeLink`) are in cosim/host/links.py.
 """
 
-from typing import Any, Protocol
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Protocol
 
 from cosim.contracts.messages import (
     Event,
@@ -19,8 +21,32 @@ from lever.controller import LeverController, build, spec_fields
 from lever.cues import CueParams
 from lever.mapping import PowerLeverMap
 
+if TYPE_CHECKING:  # an in-process run loads no bus code (cosim.host.mission)
+    from cosim.bus import Bus
+
 
 class LeverLink(Protocol):
+    """What the host needs of a lever link, in-process or over the bus.
+
+    `exchange` is one exchange step; `None` means the lever is lost (the host's fail-safe
+    takes over). `last_scene` is the scene of the last exchange; `healthy` whether the lever
+    answers; `lost_count` how often it was lost; `pop_events` the link's events since the last
+    call; `pump` reads what waits for the link while the host is paused; `bus` the link's own
+    bus (None: none, or the host's).
+    """
+
+    @property
+    def last_scene(self) -> HapticScene | None: ...
+
+    @property
+    def healthy(self) -> bool: ...
+
+    @property
+    def lost_count(self) -> int: ...
+
+    @property
+    def bus(self) -> Bus | None: ...
+
     def exchange(
         self,
         step: int,
@@ -30,18 +56,34 @@ class LeverLink(Protocol):
         cues_on: bool = True,
     ) -> LeverState | None: ...
 
+    def pop_events(self) -> list[Event]: ...
+
+    def stats(self) -> dict[str, Any]: ...
+
+    def pump(self) -> None: ...
+
     def close(self) -> None: ...
 
 
 class InProcessLink:
     """The lever controller called directly: no bus, no other process."""
 
+    bus: Bus | None = None
+    lost_count = 0
+    healthy = True
+
     def __init__(self, controller: LeverController) -> None:
         self.controller = controller
         self.last_scene: HapticScene | None = None
-        self.healthy = True
 
-    def exchange(self, step, t_s, pt, intent, cues_on=True) -> LeverState:
+    def exchange(
+        self,
+        step: int,
+        t_s: float,
+        pt: PowertrainState | None,
+        intent: LeverIntent | None,
+        cues_on: bool = True,
+    ) -> LeverState:
         scene, state = self.controller.exchange(step, t_s, pt, intent, cues_on)
         self.last_scene = scene
         return state
@@ -51,6 +93,9 @@ class InProcessLink:
 
     def stats(self) -> dict[str, Any]:
         return {"mode": "in-process"}
+
+    def pump(self) -> None:
+        pass
 
     def close(self) -> None:
         pass

@@ -125,6 +125,9 @@ class _BusLink:
     def stats(self) -> dict[str, Any]:
         return {"lever_lost_count": self.lost_count, "lever_up": self.healthy}
 
+    def pump(self) -> None:
+        """Read what waits for the link (nothing to read but in lockstep)."""
+
     def _inputs(self) -> tuple[Any, ...]:
         return ()
 

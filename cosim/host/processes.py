@@ -7,8 +7,19 @@ import socket
 import subprocess
 import sys
 import tempfile
+from dataclasses import dataclass
 
 from cosim.contracts.errors import UserError
+
+
+@dataclass
+class BusOptions:
+    """The host's bus configuration beyond its endpoint (run_mission's arguments)."""
+
+    listen: str | None = None
+    connect: tuple[str, ...] = ()
+    lease_ms: int | None = None
+    config_file: str | None = None
 
 
 def spawn(cmd: list[str], what: str, quiet: bool = True) -> subprocess.Popen:

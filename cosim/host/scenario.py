@@ -410,3 +410,37 @@ def _plan_error(chk: _Checker, scenario: Scenario, message: str) -> UserError:
         where = f"{chk.source}:{line}" if line else chk.source
         return UserError(f"scenario {where}: {message}")
     return chk.fail(("phases",), message)
+
+
+class FailureSchedule:
+    """A scenario's failure schedule: injections and repairs at given times (from the run's
+    start) and into a phase (after entering it)."""
+
+    def __init__(self, failures: tuple[FailureEvent, ...]) -> None:
+        self.timed = sorted(((f.t_s, f) for f in failures if f.t_s is not None), key=lambda x: x[0])
+        self.by_phase: dict[str, list[FailureEvent]] = {}
+        for f in failures:
+            if f.phase is not None:
+                self.by_phase.setdefault(f.phase, []).append(f)
+        self.i = 0
+        self.next_t_s = self.timed[0][0] if self.timed else math.inf
+        self.pending: list[tuple[float, FailureEvent]] = []
+
+    def due(self, t_s: float, run_t_s: float) -> list[FailureEvent]:
+        """What is due at `t_s` (host time), `run_t_s` into this run."""
+        out: list[FailureEvent] = []
+        if run_t_s >= self.next_t_s:
+            timed = self.timed
+            while self.i < len(timed) and timed[self.i][0] <= run_t_s:
+                out.append(timed[self.i][1])
+                self.i += 1
+            self.next_t_s = timed[self.i][0] if self.i < len(timed) else math.inf
+        if self.pending:
+            for item in [p for p in self.pending if p[0] <= t_s]:
+                out.append(item[1])
+                self.pending.remove(item)
+        return out
+
+    def phase_entered(self, phase: str, t_s: float) -> None:
+        for f in self.by_phase.get(phase, ()):
+            self.pending.append((t_s + f.after_s, f))

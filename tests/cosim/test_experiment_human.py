@@ -22,12 +22,16 @@ cues = [true, false]
 
 
 class PersonLink:
-    """The lever controller in-process, with a person's intent: push forward at 50 mm/s."""
+    """The lever controller in-process, with a person's intent: push forward at 50 mm/s (a
+    link of its own, so the host treats it as one that can be lost: the fail-safe is on)."""
+
+    bus = None
+    lost_count = 0
+    healthy = True
 
     def __init__(self, scenario) -> None:
         self.inner = InProcessLink(make_controller(scenario))
         self.last_scene = None
-        self.healthy = True
         self.host_intents = 0
 
     def exchange(self, step, t_s, pt, intent, cues_on=True):
@@ -40,6 +44,12 @@ class PersonLink:
 
     def pop_events(self):
         return []
+
+    def stats(self):
+        return {"mode": "person"}
+
+    def pump(self):
+        pass
 
     def close(self) -> None:
         pass

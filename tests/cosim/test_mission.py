@@ -8,8 +8,8 @@ import math
 import pytest
 
 from cosim.cli import main
-from cosim.contracts.messages import HapticScene, LeverState, PowertrainState
-from cosim.host.mission import FLOW_CASES, run_mission
+from cosim.contracts.messages import FLOW_CASES, HapticScene, LeverState, PowertrainState
+from cosim.host.mission import run_mission
 from cosim.host.pilots import HoldPilot
 from cosim.host.recording import read_recording
 from lever.cues import CUE_RULES

@@ -1,0 +1,102 @@
+"""What a mission reports (`cosim run --json`): statistics accumulated every exchange step and
+the summary built from them at the end."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from cosim.contracts.clock import TICK_HZ, steps_due
+from cosim.contracts.keys import Keys
+from cosim.contracts.messages import FLOW_CASES, HapticScene, LeverState, PowertrainState
+from lever.cues import CUE_RULES
+from powertrain.model import Powertrain
+
+AIRCRAFT_HZ = 30.0
+"""Rate of host/aircraft (the bus rate of AircraftState)."""
+
+
+class RunStats:
+    """What the summary needs, accumulated every exchange step with as little work as possible."""
+
+    __slots__ = ("cue_steps", "err2_sum", "err_n", "flow_steps", "soc_min", "soc_start", "steps")
+
+    def __init__(self, soc0: float) -> None:
+        self.flow_steps = dict.fromkeys(FLOW_CASES, 0)
+        self.cue_steps = dict.fromkeys(CUE_RULES, 0)
+        self.soc_start = soc0
+        self.soc_min = soc0
+        self.err2_sum = 0.0
+        self.err_n = 0
+        self.steps = 0
+
+    def add(self, pt: PowertrainState, scene: HapticScene | None, lever: LeverState | None) -> None:
+        """One exchange step's powertrain state, scene and lever state."""
+        fc = pt.flow_case
+        if fc:
+            self.flow_steps[fc] += 1
+        if scene is not None:
+            cue_steps = self.cue_steps
+            for c in scene.cues:
+                cue_steps[c] += 1
+        if pt.soc_norm < self.soc_min:
+            self.soc_min = pt.soc_norm
+        if lever is not None:
+            e = lever.force_ref_N - lever.force_meas_N
+            self.err2_sum += e * e
+            self.err_n += 1
+
+
+def in_process_messages(keys: Keys, steps: int, pilot: bool, t_s: float, events: int) -> dict:
+    """No bus: the messages the components exchanged directly, in the bus's shape."""
+    counts = {
+        keys.powertrain: steps,
+        keys.intent: steps if pilot else 0,
+        keys.scene: steps,
+        keys.state: steps,
+        keys.aircraft: steps_due(round(t_s * TICK_HZ), AIRCRAFT_HZ),
+        keys.events: events,
+    }
+    return {
+        "published": sum(counts.values()),
+        "received": sum(counts.values()),
+        "rejected": 0,
+        "keys": {k: {"published": c, "received": c, "rejected": 0} for k, c in counts.items()},
+    }
+
+
+def audit_error(powertrain: Powertrain) -> float:
+    """The powertrain's energy audit residual over the energy that went through it."""
+    return abs(float(powertrain.audit().residual_rel))
+
+
+def summary(
+    st: RunStats,
+    powertrain: Powertrain,
+    completed: bool,
+    phases_reached: tuple[str, ...],
+    t_s: float,
+    wall_s: float,
+    exchange_s: float,
+    fuel0_kg: float,
+    bus: dict[str, Any],
+    recording: str | None,
+) -> dict[str, Any]:
+    """The object `cosim run --json` prints."""
+    pt_state = powertrain.state(t_s)
+    return {
+        "completed": bool(completed),
+        "phases_reached": list(phases_reached),
+        "sim_time_s": round(t_s, 4),
+        "wall_time_s": round(wall_s, 3),
+        "soc_start": round(st.soc_start, 6),
+        "soc_end": round(pt_state.soc_norm, 6),
+        "soc_min": round(min(st.soc_min, pt_state.soc_norm), 6),
+        "fuel_used_kg": round(fuel0_kg - pt_state.fuel_kg, 6),
+        "energy_balance_error_norm": audit_error(powertrain),
+        "time_in_flow_case_s": {k: round(v * exchange_s, 3) for k, v in st.flow_steps.items()},
+        "time_in_cue_s": {k: round(v * exchange_s, 3) for k, v in st.cue_steps.items()},
+        "force_rms_error_N": round(math.sqrt(st.err2_sum / st.err_n), 6) if st.err_n else 0.0,
+        "bus": bus,
+        "recording": recording,
+    }
