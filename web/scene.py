@@ -31,7 +31,6 @@ FLOW_CASE_RGB: dict[str, tuple[int, int, int]] = {
 """Trail colour by the paper's Figure 2 power-flow case."""
 
 
-
 # ---- attitude ---------------------------------------------------------------------------------
 
 
