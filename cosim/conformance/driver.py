@@ -29,6 +29,7 @@ the margins below.
 
 from __future__ import annotations
 
+import math
 import threading
 import time
 
@@ -36,15 +37,18 @@ import msgspec
 
 from cosim.bus import Bus
 from cosim.conformance.rules import (
-    FADE_DEADLINE_S,
     CheckParams,
     Report,
-    StateLog,
+    Rx,
     bump_force_N,
     check_info,
     check_stream,
     compare,
-    fade_time,
+    judge_decode,
+    judge_fade,
+    judge_force_limit,
+    judge_idle,
+    judge_invalid_scenes,
 )
 from cosim.contracts.messages import (
     Bump,
@@ -166,133 +170,126 @@ def check_lever(bus: Bus, params: CheckParams | None = None) -> Report:
 def _run_scenes(
     report: Report, p: CheckParams, info: DeviceInfo, bus: Bus, log: StateLog, driver: _Driver
 ) -> None:
-    k = bus.keys
-    stream_report = report
-    report = Report(run=stream_report.run)
+    """The scene rules one after another (the stream's rules are judged over all of it and
+    reported first)."""
+    scenes = Report(run=report.run)
     t_start = time.monotonic()
-    # Idle: no scene. The stream's rate, sequence and ranges are judged on everything
-    # received until the end; idle neutrality on the second half of this window.
+    _idle(scenes, p, log)
+    f_test = min(10.0, 0.5 * info.force_limit_N)
+    _return_force(scenes, p, info, log, driver, f_test)
+    _bump(scenes, p, info, log, driver, f_test)
+    _force_limit(scenes, p, info, log, driver)
+    rf = HapticScene(return_force=ReturnForce(force_N=f_test), cues=("check",))
+    _invalid_scenes(scenes, p, info, log, driver, rf)
+    _fade(scenes, p, info, log, driver, rf)
+    st = bus.stats.get(bus.keys.state)  # decode failures, counted by the bus
+    judge_decode(report, st.rejected, st.received, st.last_reason)
+    check_stream(report, p, info, log.between(t_start), time.monotonic() - t_start)
+    report.results.extend(scenes.results)
+
+
+def _idle(report: Report, p: CheckParams, log: StateLog) -> None:
+    """No scene: idle neutrality on the second half of this window."""
     t_idle_half = _wait(p.idle_s / 2)
     t_idle_end = _wait(p.idle_s / 2)
-    idle = log.between(t_idle_half, t_idle_end)
-    if not idle:
-        report.add("idle_neutral", False, f"no state received in {p.idle_s:g} s")
-    else:
-        worst = max(abs(r.state.force_ref_N) for r in idle)
-        report.add(
-            "idle_neutral",
-            worst <= p.neutral_N,
-            f"|force_ref_N| up to {worst:.2f} N without a scene (neutral: <= {p.neutral_N:g} N)",
-        )
+    judge_idle(report, p, log.between(t_idle_half, t_idle_end))
 
-    f_test = min(10.0, 0.5 * info.force_limit_N)
 
-    # Return force over the whole stroke.
-    if "return_force" in info.patterns:
-        driver.send(
-            HapticScene(return_force=ReturnForce(force_N=f_test, onset_m=0.0), cues=("check",))
-        )
-        t0 = _wait(p.settle_s)
-        t1 = _wait(p.hold_s)
-        compare(
-            report,
-            "return_force",
-            p,
-            log.between(t0, t1),
-            lambda s: -f_test,
-            f"return force {f_test:g} N",
-        )
-    else:
+def _return_force(
+    report: Report, p: CheckParams, info: DeviceInfo, log: StateLog, driver: _Driver, f_test: float
+) -> None:
+    """A return force over the whole stroke."""
+    if "return_force" not in info.patterns:
         report.add("return_force", True, "skipped: the device does not render return_force")
+        return
+    driver.send(HapticScene(return_force=ReturnForce(force_N=f_test, onset_m=0.0), cues=("check",)))
+    t0 = _wait(p.settle_s)
+    t1 = _wait(p.hold_s)
+    what = f"return force {f_test:g} N"
+    compare(report, "return_force", p, log.between(t0, t1), lambda s: -f_test, what)
 
-    # A bump next to where the lever rests: a neutral scene first (the return force is gone,
-    # a hand returns to where it was), then a bump one width away, wide enough that the hand
-    # pushed back by it stays on its flank.
-    if "bump" in info.patterns and info.max_bumps >= 1:
-        driver.send(HapticScene(cues=("check",)))
-        _wait(p.settle_s)
-        rest = log.between(time.monotonic() - 0.05)
-        x0 = rest[-1].state.position_m if rest else 0.5 * info.stroke_m
-        width = max(0.2 * info.stroke_m, 0.005)
-        side = 1.0 if x0 + width <= info.stroke_m else -1.0
-        bump = Bump(center_m=x0 + side * width, width_m=width, max_N=f_test)
-        driver.send(HapticScene(bumps=(bump,), cues=("check",)))
-        t0 = _wait(p.settle_s)
-        t1 = _wait(p.hold_s)
-        compare(
-            report,
-            "bump",
-            p,
-            log.between(t0, t1),
-            lambda s: bump_force_N(s.position_m, bump.center_m, bump.width_m, bump.max_N),
-            f"bump {f_test:g} N (Eq. 8)",
-            min_expected_N=0.2 * f_test,
-        )
-    else:
+
+def _bump(
+    report: Report, p: CheckParams, info: DeviceInfo, log: StateLog, driver: _Driver, f_test: float
+) -> None:
+    """A bump next to where the lever rests: a neutral scene first (the return force is gone,
+    a hand returns to where it was), then a bump one width away, wide enough that the hand
+    pushed back by it stays on its flank."""
+    if "bump" not in info.patterns or info.max_bumps < 1:
         report.add("bump", True, "skipped: the device does not render bumps")
-
-    # Ask for three times the force limit: the device clamps (or rejects the scene and fades).
-    driver.send(
-        HapticScene(return_force=ReturnForce(force_N=3 * info.force_limit_N), cues=("check",))
+        return
+    driver.send(HapticScene(cues=("check",)))
+    _wait(p.settle_s)
+    rest = log.between(time.monotonic() - 0.05)
+    x0 = rest[-1].state.position_m if rest else 0.5 * info.stroke_m
+    width = max(0.2 * info.stroke_m, 0.005)
+    side = 1.0 if x0 + width <= info.stroke_m else -1.0
+    bump = Bump(center_m=x0 + side * width, width_m=width, max_N=f_test)
+    driver.send(HapticScene(bumps=(bump,), cues=("check",)))
+    t0 = _wait(p.settle_s)
+    t1 = _wait(p.hold_s)
+    compare(
+        report,
+        "bump",
+        p,
+        log.between(t0, t1),
+        lambda s: bump_force_N(s.position_m, bump.center_m, bump.width_m, bump.max_N),
+        f"bump {f_test:g} N (Eq. 8)",
+        min_expected_N=0.2 * f_test,
     )
+
+
+def _force_limit(
+    report: Report, p: CheckParams, info: DeviceInfo, log: StateLog, driver: _Driver
+) -> None:
+    """Three times the force limit asked: the device clamps (or rejects the scene and fades)."""
+    ask_N = 3 * info.force_limit_N
+    driver.send(HapticScene(return_force=ReturnForce(force_N=ask_N), cues=("check",)))
     t0 = time.monotonic()
     t1 = _wait(p.settle_s + p.hold_s)
-    rx = log.between(t0, t1)
-    if not rx:
-        report.add("force_limit", False, "no state received while the over-limit scene was applied")
-    else:
-        worst = max(abs(r.state.force_ref_N) for r in rx)
-        limit = info.force_limit_N + p.force_tol_N
-        report.add(
-            "force_limit",
-            worst <= limit,
-            f"|force_ref_N| up to {worst:.2f} N with a scene asking {3 * info.force_limit_N:g} N "
-            f"(force_limit_N {info.force_limit_N:g} N)",
-        )
+    judge_force_limit(report, p, info, log.between(t0, t1), ask_N)
 
-    deadline_s = FADE_DEADLINE_S + p.latency_margin_s
 
-    # Invalid scenes: a valid one first, then only garbage (wrong JSON, wrong schema, a bump
-    # with a string for a number). None of them may count as a scene.
-    rf = HapticScene(return_force=ReturnForce(force_N=f_test), cues=("check",))
+INVALID_SCENES = (
+    b"{not json",
+    b'{"schema":999,"seq":0,"t_s":0.0}',
+    b'{"schema":1,"seq":1,"t_s":0.0,"bumps":[{"center_m":"x","width_m":0.01,"max_N":5}]}',
+)
+"""Wrong JSON, wrong schema, a bump with a string for a number: none may count as a scene."""
+
+
+def _invalid_scenes(
+    report: Report,
+    p: CheckParams,
+    info: DeviceInfo,
+    log: StateLog,
+    driver: _Driver,
+    rf: HapticScene,
+) -> None:
+    """A valid scene first, then only invalid ones: the device fades as if no scene came."""
     driver.send(rf)
     _wait(p.settle_s)
-    garbage = [
-        b"{not json",
-        b'{"schema":999,"seq":0,"t_s":0.0}',
-        b'{"schema":1,"seq":1,"t_s":0.0,"bumps":[{"center_m":"x","width_m":0.01,"max_N":5}]}',
-    ]
     driver.send(None)
     t_last = driver.last_scene_s or time.monotonic()
     end = t_last + p.watch_s
     i = 0
     while time.monotonic() < end:
-        bus_raw = garbage[i % len(garbage)]
-        driver.send(None, raw=bus_raw)
+        driver.send(None, raw=INVALID_SCENES[i % len(INVALID_SCENES)])
         i += 1
         time.sleep(1.0 / p.scene_rate_Hz)
     driver.send(None)
-    rx = log.between(t_last, end)
-    tf = fade_time(rx, t_last, p.neutral_N)
-    alive = len(rx) >= 0.5 * info.state_rate_Hz * p.watch_s
-    if not alive:
-        report.add(
-            "invalid_scene", False, f"only {len(rx)} states in {p.watch_s:g} s of invalid scenes"
-        )
-    elif tf is None or tf > deadline_s:
-        got = "never faded" if tf is None else f"neutral after {tf * 1e3:.0f} ms"
-        report.add(
-            "invalid_scene",
-            False,
-            f"with only invalid scenes arriving the device {got} (allowed {deadline_s * 1e3:.0f} ms): "
-            "an invalid scene must not feed the watchdog",
-        )
-    else:
-        report.add(
-            "invalid_scene", True, f"{i} invalid scenes ignored; neutral after {tf * 1e3:.0f} ms"
-        )
+    judge_invalid_scenes(report, p, info, log.between(t_last, end), t_last, i)
 
-    # Fade: a valid scene, then nothing.
+
+def _fade(
+    report: Report,
+    p: CheckParams,
+    info: DeviceInfo,
+    log: StateLog,
+    driver: _Driver,
+    rf: HapticScene,
+) -> None:
+    """A valid scene, then nothing: the pattern force is gone within the deadline."""
     driver.send(rf)
     t0 = _wait(p.settle_s)
     before = log.between(t0 - 0.1, t0)
@@ -300,48 +297,25 @@ def _run_scenes(
     t_last = driver.last_scene_s or t0
     end = t_last + p.watch_s
     time.sleep(max(0.0, end - time.monotonic()))
-    rx = log.between(t_last, end)
-    applied = bool(before) and max(abs(r.state.force_ref_N) for r in before) > p.neutral_N
-    tf = fade_time(rx, t_last, p.neutral_N)
-    if not applied:
-        report.add(
-            "fade", False, "inconclusive: the return-force scene was not rendered before the fade"
-        )
-    elif not rx:
-        report.add("fade", False, "no state received after the scenes stopped")
-    elif tf is None or tf > deadline_s:
-        last_f = rx[-1].state.force_ref_N
-        if tf is None:
-            got = (
-                f"still rendering patterns {p.watch_s * 1e3:.0f} ms after the last scene "
-                f"(force_ref_N {last_f:+.2f} N)"
-            )
-        else:
-            got = f"neutral only {tf * 1e3:.0f} ms after the last scene"
-        report.add(
-            "fade",
-            False,
-            f"{got}; allowed {FADE_DEADLINE_S * 1e3:.0f} ms (+{p.latency_margin_s * 1e3:.0f} ms "
-            f"measurement margin) for the watchdog ({info.scene_timeout_s * 1e3:.0f} ms here) "
-            "and the fade together",
-            fade_s=None if tf is None else round(tf, 4),
-        )
-    else:
-        report.add(
-            "fade",
-            True,
-            f"neutral {tf * 1e3:.0f} ms after the last scene (allowed {deadline_s * 1e3:.0f} ms)",
-            fade_s=round(tf, 4),
-        )
+    judge_fade(report, p, info, before, log.between(t_last, end), t_last)
 
-    # The stream over the whole check (decode failures counted by the bus), reported first.
-    st = bus.stats.get(k.state)
-    stream_report.add(
-        "state_decode",
-        st.rejected == 0 and st.received > 0,
-        f"{st.rejected} of {st.received} state payloads rejected"
-        + (f" (last: {st.last_reason})" if st.rejected else ""),
-        rejected=st.rejected,
-    )
-    check_stream(stream_report, p, info, log.between(t_start), time.monotonic() - t_start)
-    stream_report.results.extend(report.results)
+
+class StateLog:
+    """Every valid LeverState with its arrival time (monotonic), from a callback subscriber."""
+
+    def __init__(self) -> None:
+        self._lock = threading.Lock()
+        self.items: list[Rx] = []
+
+    def on_state(self, msg: LeverState, _key: str) -> None:
+        rx = Rx(time.monotonic(), msg)
+        with self._lock:
+            self.items.append(rx)
+
+    def between(self, t0: float, t1: float = math.inf) -> list[Rx]:
+        with self._lock:
+            return [r for r in self.items if t0 <= r.rx_s < t1]
+
+    def latest(self) -> Rx | None:
+        with self._lock:
+            return self.items[-1] if self.items else None

@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import threading
-import time
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -162,27 +160,6 @@ class Report:
 class Rx:
     rx_s: float
     state: LeverState
-
-
-class StateLog:
-    """Every valid LeverState with its arrival time (monotonic), from a callback subscriber."""
-
-    def __init__(self) -> None:
-        self._lock = threading.Lock()
-        self.items: list[Rx] = []
-
-    def on_state(self, msg: LeverState, _key: str) -> None:
-        rx = Rx(time.monotonic(), msg)
-        with self._lock:
-            self.items.append(rx)
-
-    def between(self, t0: float, t1: float = math.inf) -> list[Rx]:
-        with self._lock:
-            return [r for r in self.items if t0 <= r.rx_s < t1]
-
-    def latest(self) -> Rx | None:
-        with self._lock:
-            return self.items[-1] if self.items else None
 
 
 # --------------------------------------------------------------------------------- checks
@@ -387,3 +364,108 @@ def fade_time(rx: list[Rx], t_last: float, neutral_N: float) -> float | None:
     if not after:
         return None
     return after[0].rx_s - t_last
+
+
+def judge_decode(report: Report, rejected: int, received: int, last_reason: str) -> None:
+    """state_decode: every state payload decoded (the bus counted the rejected ones)."""
+    report.add(
+        "state_decode",
+        rejected == 0 and received > 0,
+        f"{rejected} of {received} state payloads rejected"
+        + (f" (last: {last_reason})" if rejected else ""),
+        rejected=rejected,
+    )
+
+
+def judge_idle(report: Report, p: CheckParams, idle: list[Rx]) -> None:
+    """idle_neutral: without a scene, no pattern force."""
+    if not idle:
+        report.add("idle_neutral", False, f"no state received in {p.idle_s:g} s")
+        return
+    worst = max(abs(r.state.force_ref_N) for r in idle)
+    report.add(
+        "idle_neutral",
+        worst <= p.neutral_N,
+        f"|force_ref_N| up to {worst:.2f} N without a scene (neutral: <= {p.neutral_N:g} N)",
+    )
+
+
+def judge_force_limit(
+    report: Report, p: CheckParams, info: DeviceInfo, rx: list[Rx], asked_N: float
+) -> None:
+    """force_limit: |force_ref_N| stays within the announced limit."""
+    if not rx:
+        report.add("force_limit", False, "no state received while the over-limit scene was applied")
+        return
+    worst = max(abs(r.state.force_ref_N) for r in rx)
+    report.add(
+        "force_limit",
+        worst <= info.force_limit_N + p.force_tol_N,
+        f"|force_ref_N| up to {worst:.2f} N with a scene asking {asked_N:g} N "
+        f"(force_limit_N {info.force_limit_N:g} N)",
+    )
+
+
+def judge_invalid_scenes(
+    report: Report, p: CheckParams, info: DeviceInfo, rx: list[Rx], t_last: float, n_sent: int
+) -> None:
+    """invalid_scene: with only invalid scenes arriving, the device keeps publishing and fades
+    as if no scene came (an invalid scene must not feed the watchdog)."""
+    deadline_s = FADE_DEADLINE_S + p.latency_margin_s
+    tf = fade_time(rx, t_last, p.neutral_N)
+    if len(rx) < 0.5 * info.state_rate_Hz * p.watch_s:
+        report.add(
+            "invalid_scene", False, f"only {len(rx)} states in {p.watch_s:g} s of invalid scenes"
+        )
+    elif tf is None or tf > deadline_s:
+        got = "never faded" if tf is None else f"neutral after {tf * 1e3:.0f} ms"
+        report.add(
+            "invalid_scene",
+            False,
+            f"with only invalid scenes arriving the device {got} (allowed {deadline_s * 1e3:.0f} ms): "
+            "an invalid scene must not feed the watchdog",
+        )
+    else:
+        report.add(
+            "invalid_scene",
+            True,
+            f"{n_sent} invalid scenes ignored; neutral after {tf * 1e3:.0f} ms",
+        )
+
+
+def judge_fade(
+    report: Report, p: CheckParams, info: DeviceInfo, before: list[Rx], rx: list[Rx], t_last: float
+) -> None:
+    """fade: the pattern force is gone within FADE_DEADLINE_S of the last scene."""
+    deadline_s = FADE_DEADLINE_S + p.latency_margin_s
+    applied = bool(before) and max(abs(r.state.force_ref_N) for r in before) > p.neutral_N
+    tf = fade_time(rx, t_last, p.neutral_N)
+    if not applied:
+        report.add(
+            "fade", False, "inconclusive: the return-force scene was not rendered before the fade"
+        )
+    elif not rx:
+        report.add("fade", False, "no state received after the scenes stopped")
+    elif tf is None or tf > deadline_s:
+        if tf is None:
+            got = (
+                f"still rendering patterns {p.watch_s * 1e3:.0f} ms after the last scene "
+                f"(force_ref_N {rx[-1].state.force_ref_N:+.2f} N)"
+            )
+        else:
+            got = f"neutral only {tf * 1e3:.0f} ms after the last scene"
+        report.add(
+            "fade",
+            False,
+            f"{got}; allowed {FADE_DEADLINE_S * 1e3:.0f} ms (+{p.latency_margin_s * 1e3:.0f} ms "
+            f"measurement margin) for the watchdog ({info.scene_timeout_s * 1e3:.0f} ms here) "
+            "and the fade together",
+            fade_s=None if tf is None else round(tf, 4),
+        )
+    else:
+        report.add(
+            "fade",
+            True,
+            f"neutral {tf * 1e3:.0f} ms after the last scene (allowed {deadline_s * 1e3:.0f} ms)",
+            fade_s=round(tf, 4),
+        )
