@@ -9,6 +9,7 @@ memory is its own and one provider's failure is reported without losing the othe
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import json
 import multiprocessing as mp
 import resource

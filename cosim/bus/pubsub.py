@@ -57,7 +57,7 @@ class Publisher(Generic[T]):
         if observers_only:
             # a stream only observers read (the web view): not encoded or sent while nobody
             # subscribes (a put costs ~20 us of a lockstep step's ~300 us)
-            self._matched = bool(self._pub.matching_status.matching)
+            self._matched = bool(self._pub.matching_status.matching)  # type: ignore[attr-defined]  # zenoh's stub: bool
             self._listener = self._pub.declare_matching_listener(self._on_matching)
 
     def _on_matching(self, status: Any) -> None:
@@ -85,7 +85,7 @@ class Publisher(Generic[T]):
     def matching(self) -> bool:
         """True when some subscriber on the bus matches this key (Zenoh's matching status)."""
         try:
-            return bool(self._pub.matching_status.matching)
+            return bool(self._pub.matching_status.matching)  # type: ignore[attr-defined]  # zenoh's stub: bool
         except zenoh.ZError:
             return False
 

@@ -16,7 +16,7 @@ device-facing subset.
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Any, Literal, TypeVar
 
 import msgspec
 
@@ -242,6 +242,10 @@ class DeviceInfo(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_onl
     scene_timeout_s: float = 0.1
 
 
+S = TypeVar("S", bound=msgspec.Struct)
+"""A message type: decode(kind, payload) returns a `kind`."""
+
+
 class DecodeError(Exception):
     """A payload that is not a valid message of the expected type; str() gives the reason."""
 
@@ -296,6 +300,7 @@ def _checker(cls: type) -> Any:
     if chk is None:
         _checkers[cls] = _finite  # a placeholder while the fields are walked
         info = msgspec.inspect.type_info(cls)
+        assert isinstance(info, msgspec.inspect.StructType)
         exprs = [e for f in info.fields if (e := _float_expr(f"o.{f.name}", f.type)) is not None]
         src = f"def check(o):\n    return {' and '.join(exprs) or 'True'}\n"
         scope: dict[str, Any] = {"_checkers": _checkers, "_types": _types, "_finite": _finite}
@@ -315,7 +320,7 @@ def _finite(obj: Any) -> bool:
     return True
 
 
-def decode(kind: type[Msg] | type[DeviceInfo], payload: bytes | bytearray | memoryview) -> Any:
+def decode(kind: type[S], payload: bytes | bytearray | memoryview) -> S:
     """Decode and validate a payload as `kind`; raise DecodeError with the reason otherwise.
 
     Rejects wrong JSON, unknown or missing fields, wrong types, a schema version other than
@@ -330,7 +335,7 @@ def decode(kind: type[Msg] | type[DeviceInfo], payload: bytes | bytearray | memo
         raise DecodeError(str(exc)) from None
     except Exception as exc:  # pragma: no cover - defensive: any codec surprise is a rejection
         raise DecodeError(f"{type(exc).__name__}: {exc}") from None
-    if msg.schema != SCHEMA:
+    if msg.schema != SCHEMA:  # every Msg has one, DeviceInfo too
         raise DecodeError(f"schema {msg.schema} not supported (this build speaks {SCHEMA})")
     if not _checker(kind)(msg):
         raise DecodeError("non-finite number")

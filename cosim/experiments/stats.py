@@ -21,8 +21,9 @@ def finite_floats(values: Iterable[Any]) -> list[float]:
     return out
 
 
-def describe(values: Sequence[float]) -> dict[str, float]:
-    """n, mean, sd (n-1) and the 95 % confidence interval of the mean (Student t)."""
+def describe(values: Iterable[Any]) -> dict[str, float]:
+    """n, mean, sd (n-1) and the 95 % confidence interval of the mean (Student t), over the
+    finite numbers in `values` (missing and non-finite ones skipped)."""
     from scipy import stats
 
     xs = finite_floats(values)
@@ -37,7 +38,7 @@ def describe(values: Sequence[float]) -> dict[str, float]:
     return {"n": n, "mean": mean, "sd": sd, "ci_lo": mean - half, "ci_hi": mean + half}
 
 
-def effect_size(a: Sequence[float], b: Sequence[float]) -> dict[str, float]:
+def effect_size(a: Iterable[Any], b: Iterable[Any]) -> dict[str, float]:
     """Cohen's d (pooled SD) and Hedges' g (small-sample corrected) of a against b, and Welch's p."""
     from scipy import stats
 

@@ -9,12 +9,14 @@ import json
 import sys
 import time
 from collections.abc import Callable, Mapping
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from cosim.bus import BusConfig
 from cosim.contracts.errors import UserError
+from cosim.contracts.messages import AircraftState
 from cosim.experiments.definition import Experiment, Trial, condition_label
 from cosim.experiments.metrics import TrialMeter
 from cosim.experiments.workload_pilot import WorkloadPilot, WorkloadPilotParams
@@ -130,6 +132,13 @@ def trial_pilot_params(exp: Experiment, trial: Trial) -> WorkloadPilotParams:
     return WorkloadPilotParams().with_overrides(overrides)
 
 
+@dataclass
+class _ProfileState:
+    phase: str | None = None
+    t0_s: float = 0.0
+    demand_W: float = 0.0
+
+
 def scenario_profile(scen: Any) -> Callable[..., float]:
     """The scenario's power-demand profile as a function of (t_s, aircraft).
 
@@ -138,16 +147,16 @@ def scenario_profile(scen: Any) -> Callable[..., float]:
     phase's first point; 0 W before any.
     """
     sp = ScriptedPilot(scen.profile)
-    state = {"phase": None, "t0": 0.0, "demand": 0.0}
+    now = _ProfileState()
 
-    def demand_W(t_s: float, aircraft: Any = None) -> float:
-        phase = getattr(aircraft, "phase", "")
-        if phase != state["phase"]:
-            state["phase"], state["t0"] = phase, t_s
-        d = sp.demand_W(phase, t_s - state["t0"])
+    def demand_W(t_s: float, aircraft: AircraftState | None = None) -> float:
+        phase = aircraft.phase if aircraft is not None else ""
+        if phase != now.phase:
+            now.phase, now.t0_s = phase, t_s
+        d = sp.demand_W(phase, t_s - now.t0_s)
         if d is not None:
-            state["demand"] = d
-        return state["demand"]
+            now.demand_W = d
+        return now.demand_W
 
     return demand_W
 

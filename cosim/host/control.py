@@ -29,16 +29,25 @@ def open_host_bus(run_id: str, mode: str, opts: BusOptions) -> tuple[Bus, str]:
     realtime_free = mode == "realtime" and processes.port_free(DEFAULT_PORT)
     port = DEFAULT_PORT if realtime_free else processes.free_port()
     endpoint = opts.listen or f"tcp/127.0.0.1:{port}"
-    extra = {"connect": opts.connect, "lease_ms": opts.lease_ms, "config_file": opts.config_file}
+
+    def config(endpoint: str) -> BusConfig:
+        return BusConfig(
+            run=run_id,
+            listen=(endpoint,),
+            connect=opts.connect,
+            lease_ms=opts.lease_ms,
+            config_file=opts.config_file,
+        )
+
     try:
-        return open_bus(BusConfig(run=run_id, listen=(endpoint,), **extra)), endpoint
+        return open_bus(config(endpoint)), endpoint
     except UserError:
         raise
     except Exception as exc:  # taken in the meantime: any free port
         if opts.listen:
             raise UserError(f"--listen {opts.listen}: cannot listen there ({exc})") from None
         endpoint = f"tcp/127.0.0.1:{processes.free_port()}"
-        return open_bus(BusConfig(run=run_id, listen=(endpoint,), **extra)), endpoint
+        return open_bus(config(endpoint)), endpoint
 
 
 def lever_command(

@@ -107,6 +107,7 @@ class Failsafe:
         good = healthy and lever_demand_W is not None and math.isfinite(lever_demand_W)
         if self.state == "ok":
             if good:
+                assert lever_demand_W is not None
                 self.demand_W = float(lever_demand_W)
                 return self.demand_W
             self.state = "hold"
@@ -115,6 +116,7 @@ class Failsafe:
             self._event(t_s, "lever_lost", "holding the last valid demand")
             return self.demand_W
         if good:
+            assert lever_demand_W is not None
             if self.state != "recover":
                 self.state = "recover"
                 self._event(t_s, "lever_back", "taking the lever's demand back")

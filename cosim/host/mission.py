@@ -98,10 +98,10 @@ def _check_arguments(
 
 
 def run_mission(
-    scenario: Scenario | str | os.PathLike | None = None,
+    scenario: Scenario | str | os.PathLike[str] | None = None,
     mode: str = "in-process",
     pilot: Pilot | None = None,
-    record: str | os.PathLike | None = None,
+    record: str | os.PathLike[str] | None = None,
     observer: Observer | None = None,
     *,
     speed: float = 1.0,

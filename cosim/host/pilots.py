@@ -24,9 +24,10 @@ class Pilot(Protocol):
         t_s: float,
         aircraft: AircraftState,
         powertrain: PowertrainState,
-        lever: LeverState,
+        lever: LeverState | None,
     ) -> float:
-        """The hand's intended lever position (m from the idle stop), called every exchange."""
+        """The hand's intended lever position (m from the idle stop), called every exchange
+        (`lever` is None until the lever's first state, or while it is lost)."""
         ...
 
 
@@ -100,7 +101,7 @@ class ScriptedPilot:
         t_s: float,
         aircraft: AircraftState,
         powertrain: PowertrainState,
-        lever: LeverState,
+        lever: LeverState | None,
     ) -> float:
         if aircraft.phase != self._phase:
             self._phase = aircraft.phase

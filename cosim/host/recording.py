@@ -51,7 +51,7 @@ class Recorder:
 
     def __init__(
         self,
-        path: str | Path,
+        path: str | os.PathLike[str],
         metadata: dict[str, str] | None = None,
         chunk_size: int = 256 * 1024,
         flush_every_s: float = 0.5,

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -306,7 +307,7 @@ def builtin_names() -> list[str]:
     )
 
 
-def load_scenario(path: str | Path | None = None) -> Scenario:
+def load_scenario(path: str | os.PathLike[str] | None = None) -> Scenario:
     """Read and check a scenario: None = the built-in default mission, a built-in name, or a file."""
     if path is None:
         path = "default"
