@@ -223,6 +223,25 @@ def reproduce(quick: bool = False, device: DeviceParams | None = None) -> dict[s
                         "hf_error_rms_N": r["hf_error_rms_N"],
                     }
                 )
+    coupling = _coupling_study(device, humans, duration)
+    return {
+        "device": {
+            "handle_mass_kg": device.handle_mass_kg,
+            "handle_stiffness_N_m": device.handle_stiffness_N_m,
+            "hand_coupling_default": HANDS["a"].coupling,
+        },
+        "panels": panels,
+        "sweep": sweep,
+        "coupling": coupling,
+        "handle_sensitivity": handle_sensitivity(device, quick),
+        "transfer_function": transfer_function(device, quick),
+    }
+
+
+def _coupling_study(
+    device: DeviceParams, humans: list[str], duration: float
+) -> list[dict[str, Any]]:
+    """Stability with the hand coupled rigidly or through a grip of a given stiffness."""
     coupling = []
     grips: list[float | None] = [None, 3000.0, 10_000.0, 30_000.0]
     for human in humans:
@@ -248,18 +267,7 @@ def reproduce(quick: bool = False, device: DeviceParams | None = None) -> dict[s
                             "rms_error_N": r["rms_error_N"],
                         }
                     )
-    return {
-        "device": {
-            "handle_mass_kg": device.handle_mass_kg,
-            "handle_stiffness_N_m": device.handle_stiffness_N_m,
-            "hand_coupling_default": HANDS["a"].coupling,
-        },
-        "panels": panels,
-        "sweep": sweep,
-        "coupling": coupling,
-        "handle_sensitivity": handle_sensitivity(device, quick),
-        "transfer_function": transfer_function(device, quick),
-    }
+    return coupling
 
 
 def handle_sensitivity(device: DeviceParams, quick: bool = False) -> list[dict[str, Any]]:

@@ -63,3 +63,39 @@ def test_a_contract_is_live(tmp_path):
     # the same contract, unchanged, is kept: the break is that one import
     r = lint(write_config(tmp_path / "same.toml", [bus]))
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+PACKAGES = ("cosim", "aircraft", "powertrain", "lever", "web")
+MAX_MODULE_LINES = 600
+MAX_FUNCTION_LINES = 80
+LONG_FUNCTIONS_ALLOWED = {
+    "lever/kernel.py:run_ticks": "the numba kernel's tick loop (one compiled function)",
+    "powertrain/model.py:step": "issue 19 reworks the motor losses inlined in it",
+}
+LONG_MODULES_ALLOWED = {
+    "lever/kernel.py": "issue 17 rewrites the kernel's data layout (the bumps as a loop)",
+}
+
+
+def _sizes():
+    import ast
+
+    for pkg in PACKAGES:
+        for path in sorted((ROOT / pkg).rglob("*.py")):
+            rel = path.relative_to(ROOT).as_posix()
+            text = path.read_text()
+            yield rel, None, len(text.splitlines())
+            for node in ast.walk(ast.parse(text)):
+                if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                    yield rel, node.name, node.end_lineno - node.lineno + 1
+
+
+def test_modules_and_functions_are_small():
+    too_long = []
+    for rel, func, n in _sizes():
+        if func is None and n > MAX_MODULE_LINES and rel not in LONG_MODULES_ALLOWED:
+            too_long.append(f"{rel}: {n} lines (at most {MAX_MODULE_LINES})")
+        key = f"{rel}:{func}"
+        if func and n > MAX_FUNCTION_LINES and key not in LONG_FUNCTIONS_ALLOWED:
+            too_long.append(f"{key}: {n} lines (at most {MAX_FUNCTION_LINES})")
+    assert not too_long, "\n".join(too_long)

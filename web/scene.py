@@ -172,6 +172,23 @@ def surface(
     return loft(np.stack(rings))
 
 
+def _propeller() -> tuple[np.ndarray, np.ndarray]:
+    """Two blades and the spinner, about the body x axis at the origin."""
+    blade = surface([(0.05, 0.04, 0.16, 0.03, 0.0), (0.95, 0.03, 0.10, 0.02, 0.0)], vertical=True)
+    bv, bf = blade  # one blade along +z, chord along x: turn the chord into the disc (y)
+    bv, bf = _outward(bv[:, [1, 0, 2]] + [0.0, 0.08, 0.0], bf)
+    prop_v, prop_f = _merge([(bv, bf), _outward(bv * [1, -1, -1], bf)])
+    spinner = loft(
+        np.stack(
+            [
+                _ellipse_ring(x, r, r, 0.0, 12)
+                for x, r in [(0.22, 0.01), (0.12, 0.12), (-0.05, 0.17)]
+            ]
+        )
+    )
+    return _merge([(prop_v, prop_f), spinner])
+
+
 def aircraft_meshes() -> dict[str, Mesh]:
     """A Panthera-class four-seat low-wing aircraft: fuselage, wing, tail, gear, propeller.
 
@@ -231,19 +248,7 @@ def aircraft_meshes() -> dict[str, Mesh]:
             box((-0.45, -1.25, -1.05), (0.44, 0.16, 0.40)),
         ]
     )
-    blade = surface([(0.05, 0.04, 0.16, 0.03, 0.0), (0.95, 0.03, 0.10, 0.02, 0.0)], vertical=True)
-    bv, bf = blade  # one blade along +z, chord along x: turn the chord into the disc (y)
-    bv, bf = _outward(bv[:, [1, 0, 2]] + [0.0, 0.08, 0.0], bf)
-    prop_v, prop_f = _merge([(bv, bf), _outward(bv * [1, -1, -1], bf)])
-    spinner = loft(
-        np.stack(
-            [
-                _ellipse_ring(x, r, r, 0.0, 12)
-                for x, r in [(0.22, 0.01), (0.12, 0.12), (-0.05, 0.17)]
-            ]
-        )
-    )
-    prop = _merge([(prop_v, prop_f), spinner])
+    prop = _propeller()
     white, dark, red = (238, 240, 245), (45, 45, 50), (200, 30, 40)
     return {
         "fuselage": _mesh(fuselage, white),

@@ -251,6 +251,13 @@ def check_stream(
         lost=lost,
     )
 
+    check_ranges(report, p, info, rx)
+
+
+def check_ranges(report: Report, p: CheckParams, info: DeviceInfo, rx: list[Rx]) -> None:
+    """state_ranges: position within the stroke, forces within the announced limits, only the
+    fault bits the protocol defines, the real-time step marker."""
+    n = len(rx)
     problems = []
     pm = p.position_margin_m
     force_max = info.force_limit_N + p.force_tol_N

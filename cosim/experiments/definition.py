@@ -237,50 +237,7 @@ def _validate(e: Experiment) -> None:
         raise _fail(src, "factors", "must be a table of factor = [levels]")
     known_pilot = set(pilot_param_names())
     for name, levels in e.factors.items():
-        where = f"factors.{name}"
-        if not isinstance(levels, (list, tuple)) or not levels:
-            raise _fail(src, where, "must be a non-empty array of levels")
-        if len({json.dumps(v, sort_keys=True, default=str) for v in levels}) != len(levels):
-            raise _fail(src, where, f"repeated level in {list(levels)!r}")
-        if name == "cues":
-            bad = [v for v in levels if not isinstance(v, bool)]
-            if bad:
-                raise _fail(src, where, f"{bad[0]!r}: levels must be true or false")
-        elif name == "hand":
-            bad = [v for v in levels if v not in HANDS]
-            if bad:
-                raise _fail(src, where, f"{bad[0]!r} is not a hand set (a, b, c)")
-        elif name == "patterns":
-            bad = [v for v in levels if v != "default" and v not in e.patterns]
-            if bad:
-                have = ", ".join(["default", *e.patterns])
-                raise _fail(src, where, f"{bad[0]!r} is not a pattern set (defined: {have})")
-        elif name == "scenario":
-            bad = [v for v in levels if not isinstance(v, (str, Mapping))]
-            if bad:
-                raise _fail(src, where, f"{bad[0]!r}: levels must be scenario names or paths")
-        elif name == "failure_time_s":
-            bad = [
-                v
-                for v in levels
-                if not isinstance(v, (int, float)) or isinstance(v, bool) or not v >= 0
-            ]
-            if bad:
-                raise _fail(src, where, f"{bad[0]!r}: levels must be times in s >= 0")
-        elif name.startswith("pilot."):
-            param = name.removeprefix("pilot.")
-            if param not in known_pilot:
-                raise _fail(
-                    src, where, f"unknown pilot parameter (known: {', '.join(sorted(known_pilot))})"
-                )
-            for v in levels:
-                try:
-                    WorkloadPilotParams().with_overrides({param: v})
-                except ParameterError as exc:
-                    raise _fail(src, where, str(exc)) from None
-        else:
-            kinds = ", ".join([*FACTOR_KINDS, "pilot.<channel>.<parameter>"])
-            raise _fail(src, where, f"unknown factor (known: {kinds})")
+        _validate_factor(e, name, levels, known_pilot)
     if e.contrast not in e.factors:
         raise _fail(
             src, "contrast", f"{e.contrast!r} is not one of the factors ({', '.join(e.factors)})"
@@ -299,6 +256,55 @@ def _validate(e: Experiment) -> None:
             raise _fail(src, f"patterns.{pname}", f"{exc} (known: {known})") from None
         except ParameterError as exc:
             raise _fail(src, f"patterns.{pname}", str(exc)) from None
+
+
+def _validate_factor(e: Experiment, name: str, levels: Any, known_pilot: set[str]) -> None:
+    """One factor's levels, checked by its kind."""
+    src = e.source
+    where = f"factors.{name}"
+    if not isinstance(levels, (list, tuple)) or not levels:
+        raise _fail(e.source, where, "must be a non-empty array of levels")
+    if len({json.dumps(v, sort_keys=True, default=str) for v in levels}) != len(levels):
+        raise _fail(e.source, where, f"repeated level in {list(levels)!r}")
+    if name == "cues":
+        bad = [v for v in levels if not isinstance(v, bool)]
+        if bad:
+            raise _fail(e.source, where, f"{bad[0]!r}: levels must be true or false")
+    elif name == "hand":
+        bad = [v for v in levels if v not in HANDS]
+        if bad:
+            raise _fail(e.source, where, f"{bad[0]!r} is not a hand set (a, b, c)")
+    elif name == "patterns":
+        bad = [v for v in levels if v != "default" and v not in e.patterns]
+        if bad:
+            have = ", ".join(["default", *e.patterns])
+            raise _fail(e.source, where, f"{bad[0]!r} is not a pattern set (defined: {have})")
+    elif name == "scenario":
+        bad = [v for v in levels if not isinstance(v, (str, Mapping))]
+        if bad:
+            raise _fail(e.source, where, f"{bad[0]!r}: levels must be scenario names or paths")
+    elif name == "failure_time_s":
+        bad = [
+            v
+            for v in levels
+            if not isinstance(v, (int, float)) or isinstance(v, bool) or not v >= 0
+        ]
+        if bad:
+            raise _fail(e.source, where, f"{bad[0]!r}: levels must be times in s >= 0")
+    elif name.startswith("pilot."):
+        param = name.removeprefix("pilot.")
+        if param not in known_pilot:
+            raise _fail(
+                src, where, f"unknown pilot parameter (known: {', '.join(sorted(known_pilot))})"
+            )
+        for v in levels:
+            try:
+                WorkloadPilotParams().with_overrides({param: v})
+            except ParameterError as exc:
+                raise _fail(e.source, where, str(exc)) from None
+    else:
+        kinds = ", ".join([*FACTOR_KINDS, "pilot.<channel>.<parameter>"])
+        raise _fail(e.source, where, f"unknown factor (known: {kinds})")
 
 
 # --- loading TOML --------------------------------------------------------------------------

@@ -88,25 +88,7 @@ def report_markdown(
             else:
                 cells.append(_fmt(s["mean"]))
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
-    if eff:
-        lines += [
-            "",
-            f"## Effect sizes: {eff[0]['contrast']}",
-            "",
-            "Difference of means (first level minus second), Cohen's d with the pooled SD, "
-            "Hedges' g (d times 1 - 3/(4(n_a + n_b) - 9)) and Welch's t-test p, for the key "
-            "metrics; `effects.csv` has every metric.",
-            "",
-            "| stratum | metric | n | diff | d | g | p |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        for e in eff:
-            if e["metric"] not in PLOT_METRICS or (e["n_a"] == 0 and e["n_b"] == 0):
-                continue
-            lines.append(
-                f"| {e['stratum']} | {e['metric']} | {e['n_a']}+{e['n_b']} | {_fmt(e['diff'])} | "
-                f"{_fmt(e['d'])} | {_fmt(e['g'])} | {_fmt(e['p_welch'])} |"
-            )
+    lines += _effects_table(eff)
     lines += ["", "## Metrics", ""]
     lines += [f"- `{m}`: {d}" for m, d in METRICS.items()]
     lines += [
@@ -115,6 +97,32 @@ def report_markdown(
         "",
     ]
     return "\n".join(lines)
+
+
+def _effects_table(eff: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The report's effect-size table (the key metrics), or nothing without a contrast."""
+    if not eff:
+        return []
+    lines: list[str] = []
+    lines += [
+        "",
+        f"## Effect sizes: {eff[0]['contrast']}",
+        "",
+        "Difference of means (first level minus second), Cohen's d with the pooled SD, "
+        "Hedges' g (d times 1 - 3/(4(n_a + n_b) - 9)) and Welch's t-test p, for the key "
+        "metrics; `effects.csv` has every metric.",
+        "",
+        "| stratum | metric | n | diff | d | g | p |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for e in eff:
+        if e["metric"] not in PLOT_METRICS or (e["n_a"] == 0 and e["n_b"] == 0):
+            continue
+        lines.append(
+            f"| {e['stratum']} | {e['metric']} | {e['n_a']}+{e['n_b']} | {_fmt(e['diff'])} | "
+            f"{_fmt(e['d'])} | {_fmt(e['g'])} | {_fmt(e['p_welch'])} |"
+        )
+    return lines
 
 
 def _md_to_html(md: str, title: str) -> str:
