@@ -174,8 +174,8 @@ class LeverNode:
             bus.token("device")
         else:
             self.cues = build_cues(self.p.spec)
-            self._reqs = bus.subscriber(k.step, LeverStep, ring=4)
-            self._dev_states = bus.subscriber(k.state, LeverState, ring=4)
+            self._reqs = bus.subscriber(k.step, LeverStep)
+            self._dev_states = bus.subscriber(k.state, LeverState)
             # the run's speed factor follows the host's (the web view's speed choice, cmd/speed)
             self._speed_new: float | None = None
             self._speed_cmds = bus.subscriber(k.cmd("speed"), Command, callback=self._on_speed)

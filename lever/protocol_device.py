@@ -178,7 +178,7 @@ class ProtocolDevice:
         k = bus.keys
         self._state_pub = bus.publisher(k.state, LeverState)
         self._scene_sub = bus.subscriber(k.scene, HapticScene, callback=self._on_scene)
-        self._intent_sub = bus.subscriber(k.intent, LeverIntent, ring=4)
+        self._intent_sub = bus.subscriber(k.intent, LeverIntent)
         self._queryable = bus.queryable(k.info, lambda: self.info)
         self._token: Any = None
         """alive/device, declared after the first state is out: "alive" means "ready"."""

@@ -85,7 +85,6 @@ class Battery:
 
     __slots__ = (
         "_a1",
-        "_a1sq",
         "_amb",
         "_c1",
         "_c2",
@@ -137,7 +136,6 @@ class Battery:
         self._tab_n = len(_OCV_TABLE) - 1
         self._dt = -1.0
         self._a1 = 0.0
-        self._a1sq = 0.0
         self._c1 = 0.0
         self._c2 = 0.0
         self._g1 = 1.0
@@ -238,7 +236,6 @@ class Battery:
             tau = self.p.tau1_s
             a = math.exp(-dt_s / tau)
             self._a1 = a
-            self._a1sq = a * a
             self._c1 = tau * (1.0 - a)
             self._c2 = 0.5 * tau * (1.0 - a * a)
             self._g1 = tau * (1.0 - a) / dt_s

@@ -138,11 +138,9 @@ class Subscriber(Generic[T]):
         *,
         callback: Callable[[T, str], None] | None = None,
         queue_size: int = 0,
-        ring: int | None = None,
         fifo: int = 0,
         remote_only: bool = False,
     ) -> None:
-        del ring  # kept for compatibility: the latest value is one slot (see the class doc)
         self.key = key
         self.kind = kind
         self._slot_lock = threading.Lock()

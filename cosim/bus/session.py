@@ -78,7 +78,6 @@ class Bus:
         *,
         callback: Callable[[T, str], None] | None = None,
         queue_size: int = 0,
-        ring: int | None = None,
         fifo: int = 0,
         remote_only: bool = False,
     ) -> Subscriber[T]:
@@ -89,7 +88,6 @@ class Bus:
             self.stats,
             callback=callback,
             queue_size=queue_size,
-            ring=ring,
             fifo=fifo,
             remote_only=remote_only,
         )

@@ -279,7 +279,7 @@ class RealtimeLink(_BusLink):
         the exchanges stop)."""
         self.stale_s = stale_s
         self.stale_count = 0
-        self._states = self.bus.subscriber(self.bus.keys.state, LeverState, ring=8)
+        self._states = self.bus.subscriber(self.bus.keys.state, LeverState)
         self._sent_wall: dict[float, float] = {}
         """Request time t_s -> perf_counter() when it was sent (the newest 1000)."""
         self._lag_s: list[float] = []

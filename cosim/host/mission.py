@@ -242,7 +242,9 @@ class _Host:
         self.cues_on = scenario.cues_on
         override = self.max_time_override
         self.max_time_s = scenario.max_time_s if override is None else override
-        self.aircraft = Aircraft(plan=scenario.flight_plan(), dt_s=1.0 / scenario.jsbsim_Hz)
+        self.aircraft = Aircraft(
+            plan=scenario.flight_plan(), airfield=scenario.airfield, dt_s=1.0 / scenario.jsbsim_Hz
+        )
         self.powertrain = Powertrain(soc0_norm=scenario.soc0_norm, fuel0_kg=scenario.fuel0_kg)
 
     def reset(self, scenario: Scenario) -> None:
