@@ -19,6 +19,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from aircraft.plan import DEFAULT_PLAN, FlightPlan
 from cosim.contracts.clock import TICK_HZ
 from cosim.contracts.errors import UserError
 
@@ -82,21 +83,15 @@ class Scenario:
         """A copy with fields changed (experiments, tests): e.g. `s.replace(cues_on=False)`."""
         return dataclasses.replace(self, **changes)
 
-    def flight_plan(self) -> Any:
+    def flight_plan(self) -> FlightPlan:
         """The aircraft.plan.FlightPlan of `phases` (the default plan when there are none)."""
-        from aircraft import plan as plan_mod
-
         if not self.phases:
-            return plan_mod.DEFAULT_PLAN
-        return _build_plan(plan_mod, self.phases)
+            return DEFAULT_PLAN
+        return _build_plan(self.phases)
 
 
-def _build_plan(plan_mod: Any, phases: tuple[dict[str, Any], ...]) -> Any:
-    fp = plan_mod.FlightPlan
-    for name in ("from_dicts", "from_tables", "from_toml"):
-        if hasattr(fp, name):
-            return getattr(fp, name)([dict(p) for p in phases])
-    return fp([dict(p) for p in phases])
+def _build_plan(phases: tuple[dict[str, Any], ...]) -> FlightPlan:
+    return FlightPlan.from_dicts([dict(p) for p in phases])
 
 
 # --- the schema ----------------------------------------------------------------------------
@@ -389,11 +384,7 @@ def _check_plan(scenario: Scenario, chk: _Checker) -> None:
     if not scenario.phases:
         return
     try:
-        from aircraft import plan as plan_mod
-    except ImportError:  # the aircraft package is not there: the run will say so
-        return
-    try:
-        _build_plan(plan_mod, scenario.phases)
+        _build_plan(scenario.phases)
     except UserError as exc:
         raise _plan_error(chk, scenario, str(exc)) from None
     except (TypeError, ValueError, KeyError) as exc:
