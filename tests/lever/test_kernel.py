@@ -1,0 +1,120 @@
+"""The kernel's data layout: generated indices, the bump-slot loop bit-identical to the unrolled
+kernel it replaced, and the compiled-cache key that follows the modules the kernel inlines."""
+
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.messages import Bump, Friction, Graininess, HapticScene, ReturnForce
+from lever import kernel as K
+from lever.device import DeviceParams, SimLever
+from lever.human import HANDS
+
+# sha256 of every trace and the final state/noise arrays of `_golden_run`, recorded with the
+# unrolled kernel (five copies of the bump code, hand-numbered indices) before the loop rewrite.
+GOLDEN_SHA256 = "a300c039a58807c52947ec47ea5f8ca9d4fdb7737ea4d385cd907bfa93a705b1"
+
+FOUR = (
+    Bump(center_m=0.05, width_m=0.004, max_N=6.0),
+    Bump(center_m=0.07, width_m=0.003, max_N=8.0),
+    Bump(center_m=0.09, width_m=0.005, max_N=4.0),
+    Bump(center_m=0.11, width_m=0.004, max_N=10.0),
+)
+
+
+def _golden_run() -> str:
+    """Every path of the bump slots: four active, a level change in place, slot reuse by new
+    geometry, the fade to neutral (max over all levels), the watchdog, a rigid hand."""
+    h = hashlib.sha256()
+    scenes = [
+        HapticScene(bumps=FOUR, friction=Friction(), return_force=ReturnForce(5.0, 0.12)),
+        HapticScene(bumps=(FOUR[0], Bump(0.07, 0.003, 3.0), FOUR[3])),
+        HapticScene(
+            bumps=(Bump(0.06, 0.004, 7.0), FOUR[1], Bump(0.1, 0.002, 9.0)),
+            graininess=Graininess(start_m=0.03, end_m=0.12),
+        ),
+        HapticScene(bumps=FOUR[::-1], graininess=Graininess(start_m=0.03, end_m=0.12)),
+        None,
+    ]
+    for hand in (HANDS["a"], HANDS["c"].with_coupling("rigid")):
+        lev = SimLever(DeviceParams(), hand=hand, seed=7, position0_m=0.04)
+        for i, scene in enumerate(scenes):
+            lev.set_scene(scene)
+            for c in range(40):
+                tr = np.zeros((100, K.TRACE_COLS))
+                x = 0.04 + 0.08 * abs(((c + 10 * i) % 40) / 20.0 - 1.0)
+                if i < 3 or c < 5:  # the fourth scene stops coming: the watchdog fades it
+                    lev.set_scene(scene)
+                lev.advance(100, x, tr)
+                h.update(tr.tobytes())
+        h.update(lev._s.tobytes())
+        h.update(lev._rng.tobytes())
+    return h.hexdigest()
+
+
+def test_bump_loop_is_bit_identical_to_the_unrolled_kernel():
+    assert _golden_run() == GOLDEN_SHA256
+
+
+def test_layouts_are_packed_and_named_once():
+    """Every index comes from its table: slots contiguous, no overlap, flat names agree."""
+    for table, tup, n, prefix in (
+        (K.P_LAYOUT, K.P, K.N_P, "P"),
+        (K.S_LAYOUT, K.S, K.N_S, "S"),
+        (K.TR_LAYOUT, K.TR, K.TRACE_COLS, "TR"),
+    ):
+        covered = []
+        for name, count, meaning in table:
+            first = getattr(tup, name)
+            assert getattr(K, f"{prefix}_{name}") == first
+            assert meaning
+            covered += range(first, first + count)
+        assert covered == list(range(n))
+    assert K.P_BUMP_W - K.P_BUMP_C == K.MAX_BUMPS and K.S_GR - K.S_BUMP == K.MAX_BUMPS
+
+
+_CACHE_PROBE = """
+from lever import kernel as K
+from lever.device import SimLever
+SimLever().advance(10, 0.0)
+print(len(K.run_ticks.stats.cache_hits), len(K.run_ticks.stats.cache_misses))
+"""
+
+
+@pytest.mark.slow
+def test_cache_follows_the_inlined_modules_without_deleting_files(tmp_path):
+    """An edit of patterns.py (which numba's own stamp does not see) compiles afresh; the
+    cached files of the previous version stay where they were."""
+    root = Path(__file__).resolve().parents[2]
+    shutil.copytree(
+        root / "lever", tmp_path / "lever", ignore=shutil.ignore_patterns("__pycache__")
+    )
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(root)])}
+
+    def probe() -> tuple[str, set[str]]:
+        out = subprocess.run(
+            [sys.executable, "-c", _CACHE_PROBE],
+            env=env,
+            cwd=tmp_path,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.split()
+        files = {p.name for p in (tmp_path / "lever" / "__pycache__").glob("kernel.*.nb*")}
+        return " ".join(out), files
+
+    first, files1 = probe()
+    assert first == "0 1"  # compiled
+    again, files2 = probe()
+    assert again == "1 0" and files2 == files1  # loaded from the cache
+    with open(tmp_path / "lever" / "patterns.py", "a") as f:
+        f.write("\n# an edit the kernel inlines\n")
+    edited, files3 = probe()
+    assert edited == "0 1"  # the digest changed the key: compiled afresh
+    assert files3 >= files1  # nothing deleted
