@@ -1,12 +1,18 @@
-"""The paper's experiments: D = 1000 beats D = 100 at reversals; `cosim paper` output shape."""
+"""The paper's experiments: every panel exercised, the claims at the defaults, the grid and its
+bad input, the bandwidth beside Eq. 42, the step guard of the stability criterion."""
 
 import json
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from cosim.cli import main
 from lever import kernel as K
+from lever import paper
+from lever.analysis import paper_Gf
+from lever.control import ControlParams
 from lever.human import HANDS
 from lever.paper import run_experiment
 
@@ -43,19 +49,54 @@ def test_high_D_rejects_device_friction_at_reversals(human):
     assert _reversal_error_N(hi["trace"]) < 0.8 * _reversal_error_N(lo["trace"])
 
 
+PANEL_KEYS = {
+    "figure",
+    "human",
+    "speed_m_s",
+    "operator",
+    "rms_error_N",
+    "reversal_rms_error_N",
+    "travel_m",
+    "crossings",
+    "stuck_fraction",
+    "peak_speed_m_s",
+    "exercised",
+}
+
+
 @pytest.mark.slow
 def test_cosim_paper_json_and_figures(tmp_path, capsys):
-    assert main(["paper", "--quick", "--json", "--out", str(tmp_path)]) == 0
+    assert main(["paper", "--quick", "--grid", "point", "--json", "--out", str(tmp_path)]) == 0
     out = json.loads(capsys.readouterr().out)
     figs = {p["figure"] for p in out["panels"]}
     assert figs == {"12a", "12b", "13a", "13b", "14a", "14b", "15a", "15b", "16a", "16b"}
+    assert len(out["panels"]) == 10 * 3 * 2  # every hand set at 50 and 100 mm/s
     for p in out["panels"]:
-        assert set(p) >= {"figure", "pattern", "D_rad_s", "m_md_kg", "speed_m_s", "human"}
+        assert set(p) >= PANEL_KEYS
+        assert p["operator"] == "position"
         assert p["rms_error_N"] <= p["peak_error_N"]
+        assert len(p["crossings"]) == (1 if p["pattern"] == "bump" else 0)
+    for r in out["sweep"]:
+        assert set(r) >= {"travel_m", "crossings", "stuck_fraction", "peak_speed_m_s", "exercised"}
     assert {r["human"] for r in out["sweep"]} == {"a", "b", "c"}
     assert any(r["D_rad_s"] > 1000 for r in out["sweep"])
     assert any(r["m_md_kg"] < 0.5 for r in out["sweep"])
     assert all(isinstance(r["stable"], bool) for r in out["sweep"])
+    assert {f["id"] for f in out["findings"]} == set(paper.CLAIMS)
+    for f in out["findings"]:
+        assert isinstance(f["claim"], str) and isinstance(f["holds_at_default"], bool)
+        assert 0.0 <= f["grid_fraction"] <= 1.0
+    bw = out["transfer_function"]["bandwidth_Hz"]
+    assert set(bw) == {"rigid_D100", "rigid_D1000", "grip_D100", "grip_D1000"}
+    for key, b in bw.items():
+        assert b["paper"]["minus3dB_Hz"] > 0
+        assert (b["sim"] is None) == key.startswith("rigid_D100")  # that loop is unstable
+    assert {r["reading"] for r in out["readings"]} == {
+        "eq9_amplitude",
+        "eq9_peak",
+        "return_ramp_2mm",
+        "return_step",
+    }
     assert (tmp_path / "fig16.png").stat().st_size > 10_000
     assert (tmp_path / "transfer_function.png").exists()
 
@@ -63,8 +104,128 @@ def test_cosim_paper_json_and_figures(tmp_path, capsys):
 def test_cosim_paper_bad_out(tmp_path, capsys):
     f = tmp_path / "file"
     f.write_text("x")
-    assert main(["paper", "--quick", "--out", str(f)]) == 2
+    assert main(["paper", "--quick", "--grid", "point", "--out", str(f)]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv, named",
+    [
+        (["--grid", "huge"], "huge"),
+        (["--set", "grip_stiffness_N_m=1e6"], "grip_stiffness_N_m"),
+        (["--set", "plant_mass_ratio=0.5"], "plant_mass_ratio"),
+        (["--set", "hand_mass_kg=3"], "hand_mass_kg"),
+        (["--set", "handle_mass_kg=heavy"], "heavy"),
+        (["--set", "handle_mass_kg"], "NAME=VALUE"),
+    ],
+)
+def test_cosim_paper_bad_grid_or_parameter_exits_2(argv, named, capsys):
+    assert main(["paper", "--quick", *argv]) == 2
+    err = capsys.readouterr().err
+    assert named in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_grid_points_are_the_declared_ranges():
+    quick = paper.grid_points("quick")
+    full = paper.grid_points("full")
+    default = {n: u.default for n, u in paper.UNCERTAIN.items()}
+    assert quick[0] == default and full[0] == default
+    assert len(quick) == 1 + 2 * len(paper.UNCERTAIN)
+    assert len(full) == 3 ** len(paper.UNCERTAIN)
+    assert len({tuple(p.values()) for p in full}) == len(full)
+    for pt in full:
+        for n, u in paper.UNCERTAIN.items():
+            assert u.low <= pt[n] <= u.high and u.source
+    moved = paper.grid_points("point", paper.parse_overrides(["grip_damping_N_s_m=100"]))
+    assert moved == [{**default, "grip_damping_N_s_m": 100.0}]
+    jobs = paper.grid_jobs("quick")
+    assert [j.detail for j in jobs].count(True) == 1 and len({j.seed for j in jobs}) == len(jobs)
+
+
+def test_bandwidth_of_a_first_order_lag():
+    """-3 dB of 1 / (1 + j f / f_c) is f_c; the peak of a lag is its DC value."""
+    f = np.geomspace(0.1, 1000.0, 400)
+    bw = paper.bandwidth_of(f, np.abs(1.0 / (1.0 + 1j * f / 12.5)))
+    assert bw["minus3dB_Hz"] == pytest.approx(12.5, rel=2e-3)
+    assert bw["peak_Hz"] == pytest.approx(0.1)
+
+
+def test_eq42_bandwidth_scales_with_D():
+    """Eq. 42, hand (a) rigid, m_md = 1.8 kg: -3 dB at 7.9 Hz for D = 100, 79 Hz for D = 1000."""
+    f = np.geomspace(0.1, 1000.0, 4000)
+    hand = HANDS["a"].with_coupling("rigid")
+    got = [
+        paper.bandwidth_of(
+            f, np.abs(paper_Gf(2j * np.pi * f, ControlParams(D_rad_s=D, desired_mass_kg=1.8), hand))
+        )
+        for D in (100.0, 1000.0)
+    ]
+    assert got[0]["minus3dB_Hz"] == pytest.approx(7.9, abs=0.1)
+    assert got[1]["minus3dB_Hz"] == pytest.approx(79.0, abs=1.0)
+
+
+DEFAULT = paper.grid_points("point")[0]
+
+
+def _run(fig: str, human: str, speed: float, operator: str = "position", **kw) -> dict:
+    _, pattern, D, mmd = next(p for p in paper.PANELS if p[0] == fig)
+    dev = kw.pop("device", paper.point_device(DEFAULT))
+    hand = paper.point_hand(DEFAULT, human)
+    return run_experiment(pattern, D, mmd, hand, speed, 6.5, dev, operator=operator, **kw)
+
+
+def test_motion_exposes_a_handle_that_never_met_the_bump():
+    """The ablation behind `exercised`: the soft internal-model operator of hand (a) stops short
+    of the bump at 50 mm/s (no crossing, small travel); the position-driven operator crosses it
+    at every pass."""
+    soft = _run("14b", "a", 0.05, operator="internal")
+    firm = _run("14b", "a", 0.05)
+    assert soft["crossings"] == [0] and not soft["exercised"]
+    assert soft["travel_m"] < 0.85 * (paper.HIGH_M - paper.LOW_M)
+    assert firm["crossings"][0] >= 3 and firm["exercised"]
+    assert firm["travel_m"] >= 0.85 * (paper.HIGH_M - paper.LOW_M)
+    assert firm["stuck_fraction"] < 0.1 and firm["peak_speed_m_s"] > 0.05
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("human", ["a", "b", "c"])
+def test_fidelity_at_the_defaults(human):
+    """At the default point with the position-driven operator: the reversal error at D = 1000 is
+    at most 0.8x that at D = 100 (Figs. 12, 13, both speeds); Fig. 16 below 0.5 N rms at
+    50 mm/s; 14b < 14a, every panel exercised."""
+    for speed in paper.SPEEDS_M_S:
+        for lo, hi in (("12a", "12b"), ("13a", "13b")):
+            a, b = _run(lo, human, speed), _run(hi, human, speed)
+            assert a["exercised"] and b["exercised"]
+            assert b["reversal_rms_error_N"] <= 0.8 * a["reversal_rms_error_N"]
+        a, b = _run("14a", human, speed), _run("14b", human, speed)
+        assert a["exercised"] and b["exercised"] and b["rms_error_N"] < a["rms_error_N"]
+    for fig in ("16a", "16b"):
+        r = _run(fig, human, 0.05)
+        assert r["exercised"] and r["sim_stable"] and r["rms_error_N"] < 0.5
+
+
+def test_step_guard_keeps_a_true_step_from_reading_as_instability():
+    """The return force as a true step (Fig. 16a setting): its broadband content alone crosses
+    the 0.5 N high-frequency limit; outside +-50 ms of the step the error is clean."""
+    step = _run(
+        "16a", "a", 0.05, device=replace(paper.point_device(DEFAULT), return_onset_width_m=0.0)
+    )
+    ramp = _run("16a", "a", 0.05)
+    assert step["hf_error_rms_with_steps_N"] > paper.HF_RMS_LIMIT_N > 10 * step["hf_error_rms_N"]
+    assert not step["sim_stable_with_steps"] and step["sim_stable"]
+    assert ramp["hf_error_rms_with_steps_N"] == ramp["hf_error_rms_N"]  # no step: no guard
+
+
+@pytest.mark.slow
+def test_grid_jobs_map_over_any_executor():
+    """A grid point is an independent seeded job: through a thread pool it gives what it gives
+    run in line (the executor interface a distributed one plugs into)."""
+    job = paper.grid_jobs("quick", quick=True)[3]
+    with ThreadPoolExecutor(max_workers=1) as ex:
+        (mapped,) = list(paper.map_jobs([job], ex))
+    assert mapped == paper.run_grid_point(job)
+    assert set(mapped["claims"]) == set(paper.CLAIMS)
 
 
 @pytest.mark.slow
