@@ -90,7 +90,7 @@ def test_cosim_paper_json_and_figures(tmp_path, capsys):
     assert set(bw) == {"rigid_D100", "rigid_D1000", "grip_D100", "grip_D1000"}
     for key, b in bw.items():
         assert b["paper"]["minus3dB_Hz"] > 0
-        assert (b["sim"] is None) == key.startswith("rigid_D100")  # that loop is unstable
+        assert (b["sim"] is None) == (key == "rigid_D100")  # that loop is unstable
     assert {r["reading"] for r in out["readings"]} == {
         "eq9_amplitude",
         "eq9_peak",
