@@ -400,6 +400,9 @@ def motion_metrics(
         if cruise.any()
         else 1.0
     )
+    # snapping back against the plan (stick-slip over the grain) passes through the stuck band
+    # too quickly to count as stuck: its share of the cruise is reported beside it
+    backward = float(np.mean(v[cruise] * v_plan[cruise] < 0.0)) if cruise.any() else 0.0
     in_zone = [LOW_M <= b.center_m <= HIGH_M for b in scene.bumps]
     crossed = all(c >= 1 for c, z in zip(crossings, in_zone, strict=True) if z)
     return {
@@ -407,6 +410,7 @@ def motion_metrics(
         "coverage": round(coverage, 3),
         "crossings": crossings,
         "stuck_fraction": round(stuck, 4),
+        "backward_fraction": round(backward, 4),
         "peak_speed_m_s": round(float(np.max(np.abs(v))), 4),
         "exercised": bool(coverage >= MIN_COVERAGE and crossed and stuck < MAX_STUCK_FRACTION),
     }

@@ -59,6 +59,7 @@ PANEL_KEYS = {
     "travel_m",
     "crossings",
     "stuck_fraction",
+    "backward_fraction",
     "peak_speed_m_s",
     "exercised",
 }
@@ -185,6 +186,7 @@ def test_motion_exposes_a_handle_that_never_met_the_bump():
     assert firm["crossings"][0] >= 3 and firm["exercised"]
     assert firm["travel_m"] >= 0.85 * (paper.HIGH_M - paper.LOW_M)
     assert firm["stuck_fraction"] < 0.1 and firm["peak_speed_m_s"] > 0.05
+    assert firm["backward_fraction"] == 0.0
 
 
 @pytest.mark.slow
