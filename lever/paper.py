@@ -48,8 +48,8 @@ from typing import Any
 
 import numpy as np
 
-from cosim.errors import UserError
-from cosim.messages import Bump, Friction, Graininess, HapticScene, ReturnForce
+from cosim.contracts.errors import UserError
+from cosim.contracts.messages import Bump, Friction, Graininess, HapticScene, ReturnForce
 from lever import kernel as K
 from lever.analysis import LinearModel, paper_Gf, simulated_response
 from lever.control import ControlParams

@@ -8,7 +8,7 @@ import json
 import os
 import time
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.messages import Bump, Friction, Graininess, HapticScene, ReturnForce
+from cosim.contracts.messages import Bump, Friction, Graininess, HapticScene, ReturnForce
 from lever import kernel as K
 from lever.device import DeviceParams, SimLever
 from lever.human import HANDS
