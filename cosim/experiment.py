@@ -788,7 +788,6 @@ def run_trial(exp: Experiment, trial: Trial) -> dict[str, Any]:
     pilot = WorkloadPilot(
         scenario_profile(scen),
         params,
-        cues_on=scen.cues_on,
         seed=trial.seed,
         log_every=10,
     )

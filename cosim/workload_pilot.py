@@ -36,12 +36,12 @@ from __future__ import annotations
 import itertools
 import math
 import random
-from collections import deque
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 from cosim.errors import ParameterError, require
+from cosim.experiments.touch import Felt, TouchCode, TouchDecoder
 from cosim.messages import AircraftState, LeverState, PowertrainState
 from lever.mapping import PowerLeverMap
 
@@ -62,6 +62,8 @@ stretched). Unknown phases use `VisualChannel.default_load`."""
 class VisualChannel:
     """Display scanning: when the pilot looks at the power display, and how fast a reading acts."""
 
+    enabled: bool = True
+    """False: the pilot never looks at the power display (for the blind-pilot ablation)."""
     scan_interval_s: float = 8.0
     """Mean time between glances at the power display with no flying load. Assumption: pilots'
     fixation rates on primary instruments range from 33/min (directional gyro) to 3/min (turn and
@@ -103,47 +105,46 @@ class VisualChannel:
 
 @dataclass(frozen=True, slots=True)
 class HapticChannel:
-    """Force perception at the lever handle."""
+    """Touch at the lever handle: the features the decoder (cosim/experiments/touch.py) feels."""
 
-    jnd_norm: float = 0.07
-    """Force discrimination threshold as a Weber fraction: ~7 % (Jones 1989, "Matching forces:
-    constant errors and differential thresholds", Perception 18(5):681-687; Pang, Tan & Durlach
-    1991, Percept. Psychophys. 49:531-540, report 5-10 %)."""
-    floor_N: float = 0.5
-    """Absolute floor of the threshold, for changes from near zero force (assumption: a few
-    tenths of a newton, the order of the hand's force detection thresholds)."""
+    enabled: bool = True
+    """False: the pilot ignores what it feels (the touch-off ablation)."""
     reaction_s: float = 0.155
     """Simple reaction time to touch, ~155 ms (Robinson 1934, in Kosinski's 2008 review); note
     that modality differences in simple RT are disputed (Holden et al. 2019) - the large
     difference between the channels here comes from scanning, not from this figure."""
-    adapt_s: float = 1.0
-    """Time constant of the force the pilot compares against (assumption: "a moment ago")."""
-    window_s: float = 0.5
-    """The force level felt is the peak pattern force over this window (assumption: a grip
-    judges a level over a fraction of a second, not sample by sample)."""
-    self_motion_mask_s: float = 1.0
-    """After the pilot's hand starts, stops or reverses, force changes are taken as its own doing
-    for this long (assumption, efference copy; about the period of the arm-lever oscillation
-    with the paper's hand sets, 1-2 s)."""
-    moving_band_m_s: float = 0.005
-    """Intent speed above which the hand counts as moving (the paper's stuck band, 5 mm/s)."""
+    jnd_norm: float = 0.07
+    """Force discrimination threshold as a Weber fraction: ~7 % (Jones 1989, "Matching forces:
+    constant errors and differential thresholds", Perception 18(5):681-687; Pang, Tan & Durlach
+    1991, Percept. Psychophys. 49:531-540, report 5-10 %): the error of a felt force level."""
+    wall_force_N: float = 13.0
+    """A push-back force held this high is felt as the wall (assumption; TouchCode)."""
+    grain_ripple_N: float = 2.0
+    """Force ripple while sliding felt as graininess (assumption; TouchCode)."""
+    position_error_m: float = 0.002
+    """SD of the position at which a feature is felt (assumption; TouchCode)."""
     refractory_s: float = 0.5
-    """After a noticed change, the next one counts only this much later (assumption)."""
+    """After a felt feature, the same feature counts again only this much later (assumption)."""
 
     def __post_init__(self) -> None:
         require(0 < self.jnd_norm < 1, "haptic.jnd_norm", self.jnd_norm, "in (0, 1)")
-        require(self.floor_N >= 0, "haptic.floor_N", self.floor_N, ">= 0")
         require(self.reaction_s >= 0, "haptic.reaction_s", self.reaction_s, ">= 0")
-        require(self.adapt_s > 0, "haptic.adapt_s", self.adapt_s, "> 0")
-        require(self.window_s >= 0, "haptic.window_s", self.window_s, ">= 0")
+        require(self.wall_force_N > 0, "haptic.wall_force_N", self.wall_force_N, "> 0")
+        require(self.grain_ripple_N > 0, "haptic.grain_ripple_N", self.grain_ripple_N, "> 0")
         require(
-            self.self_motion_mask_s >= 0,
-            "haptic.self_motion_mask_s",
-            self.self_motion_mask_s,
-            ">= 0",
+            self.position_error_m >= 0, "haptic.position_error_m", self.position_error_m, ">= 0"
         )
-        require(self.moving_band_m_s > 0, "haptic.moving_band_m_s", self.moving_band_m_s, "> 0")
         require(self.refractory_s >= 0, "haptic.refractory_s", self.refractory_s, ">= 0")
+
+    def code(self) -> TouchCode:
+        """The decoder's thresholds and errors from this channel's figures."""
+        return TouchCode(
+            wall_force_N=self.wall_force_N,
+            grain_ripple_N=self.grain_ripple_N,
+            position_error_m=self.position_error_m,
+            level_error_norm=self.jnd_norm,
+            refractory_s=self.refractory_s,
+        )
 
 
 @dataclass(frozen=True, slots=True)
@@ -279,6 +280,35 @@ class PilotEvent:
     detail: str = ""
 
 
+@dataclass(frozen=True, slots=True)
+class Percept:
+    """Something the pilot perceived: when, through which channel, what, and which cues it
+    tells of (the experiment scores a response only after a percept of its cue)."""
+
+    pid: int
+    t_s: float
+    channel: str
+    """"visual" (a glance at the display) or "haptic" (a feature the hand decoded)."""
+    what: str
+    """"display" or the felt feature ("wall", "grain", "smooth", "bump", "friction")."""
+    cues: tuple[str, ...]
+    """Cue kinds this percept tells of: "beyond_powera" (less power available than wanted),
+    "battery_low"."""
+    detail: str = ""
+
+
+@dataclass(frozen=True, slots=True)
+class PilotDecision:
+    """A decision taken on the belief, right after a percept's update of it."""
+
+    t_s: float
+    percept_id: int
+    action: str
+    """"follow" (the profile), "back_off" (to the perceived power available) or "keep_border"
+    (to the ICE's share while the battery is believed low)."""
+    limit_W: float
+
+
 def _belief_from(pt: PowertrainState, t_s: float, channel: str, eff: float) -> Belief:
     return Belief(
         powera_W=pt.powera_W,
@@ -310,14 +340,17 @@ def breakpoint_profile(points: Sequence[tuple[float, float]]) -> DemandProfile:
 
 
 class WorkloadPilot:
-    """A pilot that perceives, decides and moves the lever (the `Pilot` protocol)."""
+    """A pilot that perceives, decides and moves the lever (the `Pilot` protocol).
+
+    It is not told whether the cues are on: it always feels the lever, which with the cues off
+    simply carries no cue. `percepts` and `decisions` log what it perceived and what it decided.
+    """
 
     def __init__(
         self,
         profile: DemandProfile,
         params: WorkloadPilotParams | None = None,
         *,
-        cues_on: bool = True,
         seed: int = 0,
         lever_map: PowerLeverMap | None = None,
         log_every: int = 1,
@@ -325,26 +358,21 @@ class WorkloadPilot:
     ) -> None:
         self.params = params or WorkloadPilotParams()
         self.profile = profile
-        self.cues_on = cues_on
         self.lever_map = lever_map or PowerLeverMap()
         self.position0_m = position0_m
         self._rng = random.Random(seed)
+        self._touch = TouchDecoder(self.params.haptic.code(), random.Random(seed ^ 0x5EED))
         self._log_every = max(1, int(log_every))
         self.belief: Belief | None = None
-        self._pending: list[tuple[float, Belief]] = []
+        self._pending: list[tuple[float, Percept, dict[str, Any]]] = []
         self._next_glance_s: float | None = None
         self._t_last_s: float | None = None
         self._intent_m: float | None = None
         self._bias_m = 0.0
-        self._force_base_N: float | None = None
-        self._moving = False
-        self._intent_rate_m_s = 0.0
-        self._window: deque[tuple[float, float]] = deque()
-        self._direction = 0
-        self._mask_until_s = 0.0
-        self._refractory_until_s = 0.0
         self._calls = 0
         self.events: list[PilotEvent] = []
+        self.percepts: list[Percept] = []
+        self.decisions: list[PilotDecision] = []
         self.intent_log: list[tuple[float, float, float]] = []
         """(t_s, intent_m, wanted_m) each `log_every` calls."""
 
@@ -366,95 +394,117 @@ class WorkloadPilot:
         sigma2 = math.log1p(cv * cv)
         return self._rng.lognormvariate(math.log(mean_s) - 0.5 * sigma2, math.sqrt(sigma2))
 
+    def _perceive(
+        self, t_s: float, channel: str, what: str, cues: tuple[str, ...], changes: dict[str, Any]
+    ) -> None:
+        """Log a percept; its belief changes act a reaction plus a decision time later."""
+        detail = ", ".join(
+            f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in changes.items()
+        )
+        pc = Percept(len(self.percepts), t_s, channel, what, cues, detail)
+        self.percepts.append(pc)
+        self.events.append(
+            PilotEvent(
+                t_s, "glance" if channel == "visual" else "feel", channel, f"{what}: {detail}"
+            )
+        )
+        if not changes:
+            return
+        ch = self.params.visual if channel == "visual" else self.params.haptic
+        due = t_s + self._delay_s(ch.reaction_s + self.params.decision.decision_s)
+        self._pending.append((due, pc, changes))
+
     def _look(self, t_s: float, aircraft: AircraftState, pt: PowertrainState) -> None:
         vis = self.params.visual
+        if not vis.enabled:
+            return
         if self._next_glance_s is None:
             # random phase of the scan at the start: the first glance is uniform in one interval
             self._next_glance_s = t_s + self._rng.random() * vis.mean_interval_s(aircraft.phase)
         if t_s + 1e-9 >= self._next_glance_s:
-            self.events.append(PilotEvent(t_s, "glance", "visual"))
-            due = t_s + self._delay_s(vis.reaction_s + self.params.decision.decision_s)
             eff = self.params.decision.motor_efficiency_norm
-            self._pending.append((due, _belief_from(pt, t_s, "visual", eff)))
+            low = pt.bat_stat in ("low", "empty")
+            want = self.profile(t_s, aircraft)
+            cues = (("beyond_powera",) if want > pt.powera_W else ()) + (
+                ("battery_low",) if low else ()
+            )
+            changes = {
+                "powera_W": pt.powera_W,
+                "ice_shaft_W": pt.ice_available_W * eff,
+                "battery_low": low,
+            }
+            self._perceive(t_s, "visual", "display", cues, changes)
             self._next_glance_s = t_s + self._draw_interval_s(aircraft.phase)
 
-    def _feel(self, t_s: float, dt_s: float, pt: PowertrainState, lever: LeverState) -> None:
-        hap = self.params.haptic
-        # the force level felt: the largest pattern force over the last window, so that the
-        # lever's own stick-slip at one friction level is one level, not a train of changes
-        win = self._window  # a monotonic deque: force levels decreasing from the left
-        f_now = abs(lever.force_ref_N)
-        while win and win[-1][1] <= f_now:
-            win.pop()
-        win.append((t_s, f_now))
-        while win[0][0] < t_s - hap.window_s:
-            win.popleft()
-        force = win[0][1]
-        # the pilot's own movement is its intent's: a start, stop or reversal of the intent
-        # changes the force in a way the pilot expects (efference copy), so it is masked
-        v = self._intent_rate_m_s
-        moving = abs(v) > hap.moving_band_m_s
-        direction = (1 if v > 0 else -1) if moving else 0
-        if moving != self._moving or (moving and direction != self._direction):
-            self._mask_until_s = t_s + hap.self_motion_mask_s
-        self._moving, self._direction = moving, direction
-        if self._force_base_N is None:
-            self._force_base_N = force
+    def _feel(self, t_s: float, lever: LeverState) -> None:
+        """What the hand decodes from the lever (never the powertrain state)."""
+        if not self.params.haptic.enabled or self._intent_m is None:
             return
-        base = self._force_base_N
-        threshold = max(hap.jnd_norm * base, hap.floor_N)
-        noticed = (
-            abs(force - base) > threshold
-            and t_s >= self._mask_until_s
-            and t_s >= self._refractory_until_s
-        )
-        if noticed:
-            self._refractory_until_s = t_s + hap.refractory_s
-            self._force_base_N = force
-            self.events.append(PilotEvent(t_s, "feel", "haptic", f"{base:.2f}->{force:.2f} N"))
-            if self.cues_on:
-                due = t_s + self._delay_s(hap.reaction_s + self.params.decision.decision_s)
-                eff = self.params.decision.motor_efficiency_norm
-                self._pending.append((due, _belief_from(pt, t_s, "haptic", eff)))
-        else:
-            a = min(dt_s / hap.adapt_s, 1.0)
-            self._force_base_N = base + a * (force - base)
+        for felt in self._touch.feel(
+            t_s, lever.position_m, lever.velocity_m_s, lever.force_ref_N, self._intent_m
+        ):
+            self._percept_of(felt)
 
-    def _apply_due(self, t_s: float) -> None:
+    def _percept_of(self, felt: Felt) -> None:
+        """A decoded feature as a percept, with what the pilot's training says it means."""
+        at_W = self.lever_map.demand_W(min(max(felt.position_m, 0.0), self.lever_map.stroke_m))
+        if felt.feature == "wall":
+            self._perceive(felt.t_s, "haptic", "wall", ("beyond_powera",), {"powera_W": at_W})
+        elif felt.feature == "grain":
+            self._perceive(felt.t_s, "haptic", "grain", ("battery_low",), {"battery_low": True})
+        elif felt.feature == "smooth":
+            self._perceive(felt.t_s, "haptic", "smooth", (), {"battery_low": False})
+        elif felt.feature == "bump":
+            self._perceive(felt.t_s, "haptic", "bump", (), {"ice_shaft_W": at_W})
+        else:
+            self._perceive(felt.t_s, "haptic", f"friction {felt.value}", (), {})
+
+    def _apply_due(self, t_s: float, aircraft: AircraftState) -> None:
         if not self._pending:
             return
         keep = []
-        for due, belief in self._pending:
-            if due <= t_s + 1e-9:
-                if self.belief is None or belief.t_learnt_s >= self.belief.t_learnt_s:
-                    self.belief = belief
-                    self.events.append(
-                        PilotEvent(
-                            t_s,
-                            "update",
-                            belief.channel,
-                            f"powera {belief.powera_W / 1e3:.1f} kW, "
-                            f"border {belief.ice_shaft_W / 1e3:.1f} kW, "
-                            f"battery {'low' if belief.battery_low else 'ok'}",
-                        )
-                    )
-            else:
-                keep.append((due, belief))
+        for due, pc, changes in sorted(self._pending, key=lambda e: e[0]):
+            if due > t_s + 1e-9:
+                keep.append((due, pc, changes))
+                continue
+            assert self.belief is not None
+            self.belief = replace(self.belief, **changes, t_learnt_s=pc.t_s, channel=pc.channel)
+            b = self.belief
+            self.events.append(
+                PilotEvent(
+                    t_s,
+                    "update",
+                    pc.channel,
+                    f"powera {b.powera_W / 1e3:.1f} kW, border {b.ice_shaft_W / 1e3:.1f} kW, "
+                    f"battery {'low' if b.battery_low else 'ok'}",
+                )
+            )
+            action, limit = self.action(t_s, aircraft)
+            self.decisions.append(PilotDecision(t_s, pc.pid, action, limit))
         self._pending = keep
 
     # -- decision --------------------------------------------------------------------------
 
-    def wanted_W(self, t_s: float, aircraft: AircraftState) -> float:
-        """The demand the pilot decides on now: the profile, within its believed limits."""
+    def action(self, t_s: float, aircraft: AircraftState) -> tuple[str, float]:
+        """The rule that decides the demand now, and its limit (W)."""
         want = self.profile(t_s, aircraft)
         b = self.belief
         if b is None:
-            return want
+            return "follow", math.inf
         d = self.params.decision
         limit = b.powera_W - d.margin_W
+        action = "back_off"
         if d.respect_border and b.battery_low and b.ice_shaft_W >= d.border_min_W:
-            limit = min(limit, b.ice_shaft_W - d.margin_W)
-        return min(want, max(limit, 0.0)) if want > 0 else want
+            border = b.ice_shaft_W - d.margin_W
+            if border < limit:
+                limit, action = border, "keep_border"
+        return (action if want > 0 and want > limit else "follow"), max(limit, 0.0)
+
+    def wanted_W(self, t_s: float, aircraft: AircraftState) -> float:
+        """The demand the pilot decides on now: the profile, within its believed limits."""
+        want = self.profile(t_s, aircraft)
+        action, limit = self.action(t_s, aircraft)
+        return min(want, limit) if action != "follow" else want
 
     # -- the Pilot protocol ----------------------------------------------------------------
 
@@ -473,7 +523,7 @@ class WorkloadPilot:
             eff = self.params.decision.motor_efficiency_norm
             self.belief = _belief_from(powertrain, t_s, "preflight", eff)
         self._look(t_s, aircraft, powertrain)
-        self._apply_due(t_s)
+        self._apply_due(t_s, aircraft)
         d = self.params.decision
         wanted_m = self.lever_map.position_m(self.wanted_W(t_s, aircraft))
         x_m = lever.position_m if lever is not None else self.position0_m
@@ -490,12 +540,10 @@ class WorkloadPilot:
             self._bias_m = min(max(self._bias_m, -d.max_bias_m), d.max_bias_m)
         goal_m = wanted_m + self._bias_m
         step = d.move_speed_m_s * dt
-        last = self._intent_m
         self._intent_m += min(max(goal_m - self._intent_m, -step), step)
-        self._intent_rate_m_s = (self._intent_m - last) / dt if dt > 0 else 0.0
         # touch after the hand's command: the pilot knows its own movement as it makes it
         if lever is not None:
-            self._feel(t_s, dt, powertrain, lever)
+            self._feel(t_s, lever)
         self._calls += 1
         if self._calls % self._log_every == 0:
             self.intent_log.append((t_s, self._intent_m, wanted_m))
@@ -509,11 +557,9 @@ class WorkloadPilot:
     def perception_counts(self) -> dict[str, int]:
         """How often each channel perceived something and how often it changed the belief."""
         out = {"glances": 0, "haptic_percepts": 0, "visual_updates": 0, "haptic_updates": 0}
-        for e in self.events:
-            if e.kind == "glance":
-                out["glances"] += 1
-            elif e.kind == "feel":
-                out["haptic_percepts"] += 1
-            elif e.kind == "update":
-                out[f"{e.channel}_updates"] = out.get(f"{e.channel}_updates", 0) + 1
+        for pc in self.percepts:
+            out["glances" if pc.channel == "visual" else "haptic_percepts"] += 1
+        by_id = {pc.pid: pc.channel for pc in self.percepts}
+        for dec in self.decisions:
+            out[f"{by_id[dec.percept_id]}_updates"] += 1
         return out

@@ -1,10 +1,12 @@
-"""The workload pilot: force changes above the ~7 % Weber fraction are felt and smaller ones are
-not, percepts act after the channel's reaction time plus the Hick-Hyman decision time, glances
+"""The workload pilot: the wall it feels (never the true state) and what a glance reads act after
+the channel's reaction time plus the Hick-Hyman decision time, it is not told the condition, the
+touch-off and blind ablations perceive nothing through the lever, glances
 follow the scanning interval stretched by the flying load, the pilot backs off to the perceived
 power available and keeps to the battery border, and bad parameters are rejected by name."""
 
 from __future__ import annotations
 
+import inspect
 import itertools
 import math
 import statistics
@@ -79,58 +81,67 @@ def updates(pilot, channel):
     return [e for e in pilot.events if e.kind == "update" and e.channel == channel]
 
 
-@pytest.mark.parametrize("step_norm, felt", [(0.10, True), (0.05, False)])
-def test_force_step_felt_only_above_weber_fraction(step_norm, felt):
-    """Holding the lever still against 10 N, a force step of 10 % is felt, one of 5 % is not."""
-    pilot = WorkloadPilot(breakpoint_profile([(0, 60e3)]), no_glances(), cues_on=True)
-    hold = [(pt(), lev(10.0), "cruise")] * 300  # 3 s: the baseline settles on 10 N
-    t = run(pilot, hold)
-    stepped = [(pt(powera_W=90e3), lev(10.0 * (1 + step_norm)), "cruise")] * 200
-    run(pilot, stepped, t)
-    feels = [e for e in pilot.events if e.kind == "feel"]
-    assert bool(feels) is felt
+def pushed_back(x_from_m: float, x_to_m: float, n: int, force_N: float = -4.0):
+    """The lever driven aft from x_from to x_to over n steps (a wall moved under it)."""
+    return [
+        (pt(powera_W=90e3), lev(force_N, x_m=x_from_m + (x_to_m - x_from_m) * (i + 1) / n,
+                                v_m_s=(x_to_m - x_from_m) / (n * DT)), "cruise")
+        for i in range(n)
+    ]  # fmt: skip
 
 
-def test_haptic_percept_acts_after_reaction_plus_decision():
-    """The belief changes haptic.reaction_s + decision.decision_s after the force step."""
+def test_wall_felt_acts_after_reaction_plus_decision():
+    """The lever pushed aft against the hand is felt as the wall; the pilot backs off to what
+    the position it was pushed to means, haptic.reaction_s + decision.decision_s later."""
     params = no_glances(decision=Decision(reaction_cv_norm=0.0))
-    pilot = WorkloadPilot(breakpoint_profile([(0, 150e3)]), params, cues_on=True)
-    t = run(pilot, [(pt(), lev(4.0), "cruise")] * 300)
-    t_step = t
-    run(pilot, [(pt(powera_W=100e3), lev(19.0), "cruise")] * 100, t)
-    ups = updates(pilot, "haptic")
-    assert len(ups) == 1
+    pilot = WorkloadPilot(breakpoint_profile([(0, 150e3)]), params)
+    m = PowerLeverMap()
+    x0, x1 = m.position_m(150e3), m.position_m(100e3)
+    t = run(pilot, [(pt(), lev(-10.0, x_m=x0), "cruise")] * 100)
+    t = run(pilot, pushed_back(x0, x1, 30), t)
+    t = run(pilot, [(pt(powera_W=90e3), lev(-1.0, x_m=x1), "cruise")] * 100, t)
+    walls = [p for p in pilot.percepts if p.what == "wall"]
+    assert walls and walls[0].cues == ("beyond_powera",)
+    dec = next(d for d in pilot.decisions if d.percept_id == walls[0].pid)
     expected = params.haptic.reaction_s + params.decision.decision_s  # 0.155 + 0.30 s
-    assert ups[0].t_s - t_step == pytest.approx(expected, abs=DT + 1e-9)
-    # and the decision: back off to the power available less the margin
-    assert pilot.wanted_W(t, ac()) == pytest.approx(100e3 - params.decision.margin_W)
+    assert dec.t_s - walls[0].t_s == pytest.approx(expected, abs=DT + 1e-9)
+    assert dec.action == "back_off"
+    # where the hand felt the push (between 150 and 100 kW), not the true power available
+    assert 100e3 - 5e3 < pilot.belief.powera_W < 150e3
+    assert abs(pilot.belief.powera_W - 90e3) > 5e3
 
 
-def test_cues_off_force_changes_carry_no_information():
-    """With the cues off a felt force change does not change what the pilot believes."""
-    pilot = WorkloadPilot(breakpoint_profile([(0, 150e3)]), no_glances(), cues_on=False)
-    t = run(pilot, [(pt(), lev(5.0), "cruise")] * 300)
-    run(pilot, [(pt(powera_W=100e3), lev(20.0), "cruise")] * 100, t)
-    assert [e for e in pilot.events if e.kind == "feel"]
-    assert not updates(pilot, "haptic")
-    assert pilot.wanted_W(t, ac()) == pytest.approx(150e3)
+def test_pilot_is_not_told_the_condition_and_a_neutral_lever_tells_nothing():
+    """No `cues_on`: the pilot feels every lever; a neutral one sliding at a constant 5 N gives
+    no wall, grain or bump and no decision, whatever the powertrain does."""
+    assert "cues_on" not in inspect.signature(WorkloadPilot).parameters
+    pilot = WorkloadPilot(breakpoint_profile([(0, 150e3)]), no_glances())
+    m = PowerLeverMap()
+    x0 = m.position_m(150e3)
+    slide = [
+        (pt(powera_W=60e3, bat="low"), lev(-5.0, x_m=x0 + 0.0005 * i, v_m_s=0.05), "cruise")
+        for i in range(100)
+    ]
+    t = run(pilot, [(pt(), lev(-5.0, x_m=x0), "cruise")])  # the pre-flight belief: 200 kW
+    run(pilot, slide, t)
+    assert {p.what for p in pilot.percepts} <= {"friction neutral", "friction low"}
+    assert not pilot.decisions
+    assert pilot.wanted_W(1.0, ac()) == pytest.approx(150e3)
 
 
-def test_own_motion_is_masked():
-    """A force change as the pilot's own hand starts moving is its own doing: not felt.
-
-    The profile steps from 60 to 120 kW at 3 s, so the intent starts slewing then; the force
-    felt rises at the same moment (friction as the lever breaks away) and is masked, while the
-    same rise with the hand at rest is felt (the first test)."""
-    hap = HapticChannel()
-    profile = breakpoint_profile([(0, 60e3), (2.999, 60e3), (3.0, 120e3)])
-    pilot = WorkloadPilot(profile, no_glances(haptic=hap), cues_on=True)
-    x0 = PowerLeverMap().position_m(60e3)
-    t = run(pilot, [(pt(), lev(2.0, x_m=x0), "cruise")] * 300)
-    n = int(0.8 * hap.self_motion_mask_s / DT)
-    run(pilot, [(pt(), lev(6.0, x_m=x0, v_m_s=0.05), "cruise")] * n, t)
-    assert pilot._intent_rate_m_s > hap.moving_band_m_s  # the hand is moving
-    assert not [e for e in pilot.events if e.kind == "feel"]
+@pytest.mark.parametrize("ablation", ["touch_off", "blind"])
+def test_touch_off_and_blind_perceive_nothing_through_the_lever(ablation):
+    hap = HapticChannel(enabled=False)
+    vis = VisualChannel(enabled=ablation != "blind", scan_interval_s=0.5)
+    pilot = WorkloadPilot(
+        breakpoint_profile([(0, 150e3)]), WorkloadPilotParams(visual=vis, haptic=hap)
+    )
+    m = PowerLeverMap()
+    x0, x1 = m.position_m(150e3), m.position_m(100e3)
+    t = run(pilot, [(pt(), lev(-10.0, x_m=x0), "cruise")] * 100)
+    run(pilot, pushed_back(x0, x1, 30), t)
+    assert not [p for p in pilot.percepts if p.channel == "haptic"]
+    assert bool(pilot.percepts) is (ablation != "blind")
 
 
 @pytest.mark.parametrize("phase", ["cruise", "approach"])
@@ -148,10 +159,10 @@ def test_visual_reading_acts_after_visual_reaction_plus_decision():
     """A glance reads the state; the belief follows visual.reaction_s + decision_s later."""
     vis = VisualChannel(scan_interval_s=0.5, scan_cv_norm=0.0, flying_load={"cruise": 0.0})
     params = WorkloadPilotParams(visual=vis, decision=Decision(reaction_cv_norm=0.0))
-    pilot = WorkloadPilot(breakpoint_profile([(0, 150e3)]), params, cues_on=False, seed=1)
+    pilot = WorkloadPilot(breakpoint_profile([(0, 150e3)]), params, seed=1)
     run(pilot, [(pt(powera_W=100e3), lev(5.0), "cruise")] * 200)
-    glances = [e.t_s for e in pilot.events if e.kind == "glance"]
-    ups = [e.t_s for e in updates(pilot, "visual")]
+    glances = [p.t_s for p in pilot.percepts if p.channel == "visual"]
+    ups = [d.t_s for d in pilot.decisions]
     assert len(glances) >= 3
     assert all(b - a == pytest.approx(0.5, abs=DT + 1e-9) for a, b in itertools.pairwise(glances))
     delay = vis.reaction_s + params.decision.decision_s
@@ -171,11 +182,11 @@ def test_response_delays_spread_around_their_mean():
 def test_battery_border_respected_when_low():
     """Battery believed low: demand kept to the ICE's shaft share less the margin."""
     d = Decision()
-    pilot = WorkloadPilot(breakpoint_profile([(0, 150e3)]), no_glances(), cues_on=True)
+    pilot = WorkloadPilot(breakpoint_profile([(0, 150e3)]), no_glances())
     pilot.intent_m(0.0, ac(), pt(powera_W=200e3, ice_W=100e3, bat="low"), lev(2.0))
     assert pilot.wanted_W(0.0, ac()) == pytest.approx(100e3 * d.motor_efficiency_norm - d.margin_W)
     # the ICE gone as well: the battery is all there is, the border is not kept
-    pilot2 = WorkloadPilot(breakpoint_profile([(0, 150e3)]), no_glances(), cues_on=True)
+    pilot2 = WorkloadPilot(breakpoint_profile([(0, 150e3)]), no_glances())
     pilot2.intent_m(0.0, ac(), pt(powera_W=100e3, ice_W=0.0, bat="low"), lev(2.0))
     assert pilot2.wanted_W(0.0, ac()) == pytest.approx(100e3 - d.margin_W)
 
