@@ -147,3 +147,24 @@ def check_resume(
             f"the pilot parameters of {', '.join(changed) or 'a condition'} changed since the "
             f"trials in {where} were run"
         )
+
+
+def run_fingerprint(exp: Any) -> dict[str, Any]:
+    """The fingerprint of an experiment definition as the runner would run it now."""
+    from cosim.workload_pilot import WorkloadPilotParams
+
+    variants = [
+        p.name.removesuffix(".toml")
+        for p in resources.files("cosim.experiments.scenarios").iterdir()
+        if p.name.endswith(".toml")
+    ]
+    specs: list[str | Mapping[str, Any]] = []
+    pilots: dict[str, Any] = {}
+    for ci, cond in enumerate(exp.conditions()):
+        spec = cond.get("scenario", exp.scenario)
+        if spec not in specs:
+            specs.append(spec)
+        overrides = dict(exp.pilot)
+        overrides.update({k[6:]: v for k, v in cond.items() if k.startswith("pilot.")})
+        pilots[f"c{ci:03d}"] = WorkloadPilotParams().with_overrides(overrides)
+    return fingerprint(exp.digest(), specs, exp.base_dir, variants, pilots)
