@@ -69,7 +69,7 @@ class UninformativeCues(CueLogic):
             (),
             self._grain[grain] if grain else None,
             None,
-            ("uninformative",),
+            (),
         )
 
 

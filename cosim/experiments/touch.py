@@ -6,8 +6,9 @@ position and velocity (proprioception) and its own intended position (efference 
 these `TouchDecoder` estimates, with its own thresholds and errors, the features the seed
 paper's patterns are made of (Hace 2019, section 2.3), and nothing else:
 
-- **the wall** (constant return force): the lever is driven aft against the hand's intent, or
-  the push-back force stays above anything friction could give, for a short dwell. Percept: a
+- **the wall** (constant return force): the lever slides aft with the force on the hand
+  pointing aft too (it drives the hand; friction only ever resists), or the push-back force
+  stays above anything friction could give, for a short dwell. Percept: a
   wall at about the lever's position (proprioceptive position error).
 - **graininess**: while the lever slides over at least two grain widths, the force ripples by
   more than a threshold, crossing its middle at least three times (friction alone slides at a
@@ -36,10 +37,10 @@ from dataclasses import dataclass
 class TouchCode:
     """The decoder's thresholds and errors; its codebook is the friction levels it knows."""
 
-    wall_push_m: float = 0.008
-    """Aft travel against the hand's intent, within `dwell_s`, that counts as the lever pushing
-    back (assumption: two bump widths; friction never drives the lever, and a bump's slope is
-    at most one width long)."""
+    drive_N: float = 3.0
+    """A force towards idle this large while the lever slides aft for `dwell_s` is the lever
+    driving the hand back (friction never does; the grain returns to 0 every 4 mm and a bump's
+    slope lasts one width; assumption: six times the 0.5 N force detection floor)."""
     wall_force_N: float = 13.0
     """A push-back force held for `dwell_s` above this is a wall (assumption: above the highest
     stiction level, 10.2 N, by more than the ~7 % discrimination threshold many times over)."""
@@ -143,16 +144,11 @@ class TouchDecoder:
         s = self._samples
         if s[-1][0] - s[0][0] < c.dwell_s * 0.99:
             return False
-        # driven aft, away from where the hand wants it (the intent ahead of the lever and the
-        # gap growing): a lever catching up with its hand closes the gap instead
-        gap0, gap1 = s[0][4] - s[0][1], s[-1][4] - s[-1][1]
-        pushed = (
-            s[0][1] - s[-1][1] >= c.wall_push_m
-            and gap1 - gap0 >= c.wall_push_m
-            and gap1 >= c.wall_push_m
-        )
+        # driven: the lever slides aft while the force on the hand points aft too (a passive
+        # lever's friction always opposes the motion; only an active pattern drives it)
+        driven = all(v < -c.slide_band_m_s and f <= -c.drive_N for _, _, v, f, _ in s)
         held = all(-f >= c.wall_force_N for _, _, _, f, _ in s)
-        return pushed or held
+        return driven or held
 
     def _ripples(self, t_s: float, x_m: float, wall: bool) -> list[Felt]:
         c = self.code

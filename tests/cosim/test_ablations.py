@@ -30,7 +30,7 @@ def test_uninformative_scenes_ignore_the_powertrain():
         assert (sa.friction, sa.graininess, sa.bumps, sa.return_force) == (
             sb.friction, sb.graininess, sb.bumps, sb.return_force,
         )  # fmt: skip
-        assert sa.return_force is None and not sa.bumps
+        assert sa.return_force is None and not sa.bumps and sa.cues == ()
         seen.add((sa.friction.coulomb_N, sa.graininess is not None))
     assert len(seen) >= 2  # it does change: the pilot has changes to feel
     assert UninformativeCues(seed=7).scene(pt(0, 1, "low"), 0.1, cues_on=False).cues == ()

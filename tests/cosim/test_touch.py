@@ -64,24 +64,24 @@ def test_a_bump_crossed_is_felt_near_its_centre_and_is_not_graininess():
 
 
 def test_the_wall_pushing_the_lever_back_is_felt():
-    """Driven 20 mm aft in 0.2 s while the hand holds its intent: the wall."""
+    """Driven 30 mm aft in 0.3 s, the force on the hand pointing aft (4 N): the wall."""
     dec = TouchDecoder(TouchCode(position_error_m=0.0))
     intent = 0.12
     felt = []
     for i in range(50):
-        x = 0.12 - min(i, 20) * 0.001
-        felt += dec.feel(i * DT, x, -0.1 if i < 20 else 0.0, -4.0, intent)
+        x = 0.12 - min(i, 30) * 0.001
+        felt += dec.feel(i * DT, x, -0.1 if i < 30 else 0.0, -4.0, intent)
     walls = [f for f in felt if f.feature == "wall"]
-    assert walls and 0.099 <= walls[0].position_m <= 0.12
+    assert walls and 0.09 <= walls[0].position_m <= 0.12
 
 
 def test_a_lever_catching_up_with_its_hand_is_not_a_wall():
-    """The hand's intent went aft first; the lever follows it, closing the gap: no wall."""
+    """The hand pulls the lever aft against its friction (the force resists the motion): no wall."""
     dec = TouchDecoder()
     felt = []
     for i in range(50):
-        x = 0.12 - min(i, 20) * 0.001
-        felt += dec.feel(i * DT, x, -0.1 if i < 20 else 0.0, 4.0, 0.095)
+        x = 0.12 - min(i, 30) * 0.001
+        felt += dec.feel(i * DT, x, -0.1 if i < 30 else 0.0, 4.0, 0.09)
     assert not [f for f in felt if f.feature == "wall"]
 
 
