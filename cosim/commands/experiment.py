@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -21,8 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run a workload experiment (built-in name or TOML file) and write its report",
         description=(
             "Run a workload experiment: its conditions x repetitions as in-process missions "
-            "with the workload pilot, then results (one row per trial), a report with means, "
-            "95 % confidence intervals and effect sizes, and PNG plots. Resumable."
+            "with the workload pilot, then results (one row per trial and per cue episode), a "
+            "report with the time to notice each cue (from the pilot's percepts), means with "
+            "bootstrap intervals, design-aware comparisons, and PNG plots. Resumable."
         ),
     )
     p.add_argument(
@@ -51,15 +52,42 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="tcp/127.0.0.1:7447",
         help="--human device: the endpoint the lever controller connects to",
     )
+    p.add_argument(
+        "--ablations",
+        action="store_true",
+        help="also run the built-in ablations (blind pilot, touch off, uninformative lever)",
+    )
+    p.add_argument(
+        "--sensitivity",
+        action="store_true",
+        help="also sweep the pilot's assumed figures (glance interval, wall threshold, load)",
+    )
+    p.add_argument(
+        "--sensitivity-repetitions",
+        type=int,
+        default=2,
+        help="repetitions a condition for each sweep point (default 2)",
+    )
+    p.add_argument("--participant", default=None, help="--human: the participant's id")
+    p.add_argument(
+        "--participant-index",
+        type=int,
+        default=None,
+        help="--human: the participant's number (0, 1, ...): their row of the balanced Latin "
+        "square orders the conditions",
+    )
+    p.add_argument("--tlx", action="store_true", help="--human: ask the NASA-TLX after every trial")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from cosim import experiment as ex
+    # imported when the command runs, not when `cosim` builds its parser (JSBSim, numba)
+    from cosim.experiments.definition import builtin_experiments, load_experiment
+    from cosim.experiments.runner import run_experiment, run_human_experiment
 
     if args.list:
-        for name in ex.builtin_experiments():
-            e = ex.load_experiment(name)
+        for name in builtin_experiments():
+            e = load_experiment(name)
             print(f"{name}: {len(e.conditions())} conditions x {e.repetitions} repetitions")
         return 0
     if not args.experiment:
@@ -68,22 +96,29 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--jobs {args.jobs}: must be >= 1")
     if args.max_trials is not None and args.max_trials < 0:
         raise UserError(f"--max-trials {args.max_trials}: must be >= 0")
-    exp = ex.load_experiment(args.experiment)
+    if args.sensitivity_repetitions < 1:
+        raise UserError(f"--sensitivity-repetitions {args.sensitivity_repetitions}: must be >= 1")
+    if args.participant_index is not None and args.participant_index < 0:
+        raise UserError(f"--participant-index {args.participant_index}: must be >= 0")
+    exp = load_experiment(args.experiment)
     if args.human:
-        from cosim.experiment import run_human_experiment
-
         kw = {"listen": args.listen} if args.human == "device" else {}
         result = run_human_experiment(
-            exp, args.out, source=args.human, run_id=args.run_id, fresh=args.fresh, **kw
-        )
+            exp, args.out, source=args.human, run_id=args.run_id, fresh=args.fresh,
+            participant=args.participant, participant_index=args.participant_index,
+            tlx=args.tlx, **kw,
+        )  # fmt: skip
     else:
-        result = ex.run_experiment(
+        result = run_experiment(
             exp,
             args.out,
             jobs=args.jobs,
             progress=not args.quiet,
             fresh=args.fresh,
             max_trials=args.max_trials,
+            ablations=args.ablations,
+            sensitivity=args.sensitivity,
+            sensitivity_repetitions=args.sensitivity_repetitions,
         )
     total = len(exp.trials())
     print(

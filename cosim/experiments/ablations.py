@@ -20,7 +20,7 @@ import random
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from cosim.messages import HapticScene, PowertrainState
+from cosim.contracts.messages import HapticScene, PowertrainState
 from lever.cues import CueLogic, CueParams
 from lever.mapping import PowerLeverMap
 

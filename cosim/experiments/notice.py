@@ -32,7 +32,7 @@ CUE_PERCEPT: dict[str, str] = {
     "beyond_powera": "beyond_powera",
     "battery_low_assist": "battery_low",
 }
-"""Episode kind -> the percept cue that tells of it (cosim.workload_pilot.Percept.cues)."""
+"""Episode kind -> the percept cue that tells of it (cosim.experiments.workload_pilot.Percept.cues)."""
 
 NOTICE_COLUMNS = ("n", "noticed", "median_s", "ci_low_s", "ci_high_s", "miss_fraction")
 
@@ -112,6 +112,30 @@ def score_episodes(
                 "noticed": hit is not None,
                 "missed": not (hit is not None and notice <= window_s),
                 "response": "percept",
+            }
+        )
+    return rows
+
+
+def movement_episodes(meter_episodes: Sequence[Any], t_end_s: float) -> list[dict[str, Any]]:
+    """Episodes of a person's trial, scored as `TrialMeter` scores them (the lever position
+    `response_drop_m` aft of its peak: no percept log exists for a person); a censored one is
+    kept, not dropped."""
+    rows = []
+    for ep in meter_episodes:
+        end = ep.last_true_s if ep.response_s is None else max(ep.last_true_s, ep.response_s)
+        noticed = ep.response_s is not None
+        rows.append(
+            {
+                "kind": ep.kind,
+                "onset_s": round(ep.onset_s, 3),
+                "duration_s": round(max(end, min(t_end_s, end)) - ep.onset_s, 3),
+                "notice_s": round(ep.response_s - ep.onset_s, 3) if noticed else math.nan,
+                "channel": "",
+                "percept": "",
+                "noticed": noticed,
+                "missed": not noticed or ep.missed,
+                "response": "movement",
             }
         )
     return rows

@@ -17,7 +17,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from cosim.experiments.ablations import PILOT_OVERRIDES, UninformativeCues
+from cosim.experiments.definition import Experiment, Trial
+from cosim.experiments.metrics import TrialMeter
 from cosim.experiments.notice import EpisodeTracker, score_episodes
+from cosim.experiments.trials import _row, scenario_profile, trial_pilot_params, trial_scenario
+from cosim.experiments.workload_pilot import WorkloadPilot
+from cosim.host.lever_link import InProcessLink, make_controller
+from cosim.host.mission import run_mission
+from lever.cues import CueParams
 
 
 @dataclass(slots=True)
@@ -43,25 +50,21 @@ Measure = Callable[[TrialMessages], float]
 
 
 def run_percept_trial(
-    exp: Any,
-    trial: Any,
+    exp: Experiment,
+    trial: Trial,
     ablation: str = "none",
     measures: Mapping[str, Measure] | None = None,
-    record: str | None = None,
+    record_dir: str | None = None,
 ) -> dict[str, Any]:
     """Run one trial; return its row with `episodes` (a list of dicts) and the measures."""
-    from cosim import experiment as ex
-    from cosim.mission import InProcessLink, make_controller, run_mission
-    from cosim.workload_pilot import WorkloadPilot
-
     t0 = time.perf_counter()
-    scen = ex.trial_scenario(exp, trial)
-    params = ex.trial_pilot_params(exp, trial).with_overrides(PILOT_OVERRIDES[ablation])
-    pilot = WorkloadPilot(ex.scenario_profile(scen), params, seed=trial.seed, log_every=10)
-    meter = ex.TrialMeter(exp.metrics, intent_m=lambda: pilot.intent_now_m)
+    scen = trial_scenario(exp, trial)
+    params = trial_pilot_params(exp, trial).with_overrides(PILOT_OVERRIDES[ablation])
+    pilot = WorkloadPilot(scenario_profile(scen), params, seed=trial.seed, log_every=10)
+    meter = TrialMeter(exp.metrics, intent_m=lambda: pilot.intent_now_m)
     m = exp.metrics
     tracker = EpisodeTracker(m.tolerance_W, m.assist_W, m.merge_gap_s)
-    want = ex.scenario_profile(scen)  # the pilot's wish, read by a second, independent copy
+    want = scenario_profile(scen)  # the pilot's wish, read by a second, independent copy
     messages = TrialMessages() if measures else None
 
     def observe(step: int, t_s: float, aircraft: Any, pt: Any, scene: Any, lever: Any) -> None:
@@ -74,8 +77,6 @@ def run_percept_trial(
     cue_params = None
     pattern = trial.condition.get("patterns")
     if pattern is not None and pattern != "default":
-        from lever.cues import CueParams
-
         cue_params = CueParams(**dict(exp.patterns[pattern]))
     controller = make_controller(scen, cue_params)
     if ablation == "uninformative_lever":
@@ -86,9 +87,9 @@ def run_percept_trial(
         pilot=pilot,
         observer=observe,
         link=InProcessLink(controller),
-        record=record,
+        record=f"{record_dir}/{trial.trial_id}.mcap" if record_dir else None,
     )
-    row = ex._row(trial, meter, getattr(result, "summary", {}) or {}, pilot.perception_counts())
+    row = _row(trial, meter, getattr(result, "summary", {}) or {}, pilot.perception_counts())
     episodes = score_episodes(
         tracker.episodes, pilot.percepts, pilot.decisions, m.response_window_s, tracker.t_end_s
     )
@@ -101,6 +102,11 @@ def run_percept_trial(
     row["episodes"] = episodes
     row["wall_s"] = round(time.perf_counter() - t0, 3)
     return row
+
+
+def run_trial(exp: Experiment, trial: Trial, record_dir: str | None = None) -> dict[str, Any]:
+    """The runner's trial: percept-scored, with the experiment's custom measures."""
+    return run_percept_trial(exp, trial, measures=exp.measures or None, record_dir=record_dir)
 
 
 def _percept_columns(row: dict[str, Any], episodes: list[dict[str, Any]]) -> None:

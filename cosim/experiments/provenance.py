@@ -20,7 +20,9 @@ from importlib import metadata, resources
 from pathlib import Path
 from typing import Any
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
+from cosim.experiments.workload_pilot import WorkloadPilotParams
+from cosim.host.scenario import builtin_names
 
 PACKAGES = ("cosim", "aircraft", "powertrain", "lever")
 SOURCE_SUFFIXES = (".py", ".toml", ".xml", ".json", ".csv")
@@ -74,8 +76,6 @@ def scenario_content(
 ) -> tuple[str, str]:
     """(name, SHA-256 of the text) of the scenario a condition reads, resolved as the runner
     resolves it (an experiment variant, a path relative to the experiment, a built-in mission)."""
-    from cosim.scenario import builtin_names
-
     if isinstance(spec, Mapping):
         text = json.dumps(spec, sort_keys=True, default=str)
         return "[scenario] table", _sha(text.encode())
@@ -151,8 +151,6 @@ def check_resume(
 
 def run_fingerprint(exp: Any) -> dict[str, Any]:
     """The fingerprint of an experiment definition as the runner would run it now."""
-    from cosim.workload_pilot import WorkloadPilotParams
-
     variants = [
         p.name.removesuffix(".toml")
         for p in resources.files("cosim.experiments.scenarios").iterdir()

@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from typing import Any, TypeVar
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 
 T = TypeVar("T")
 

@@ -13,8 +13,10 @@ Both run the experiment again into subdirectories of its run directory (`ablatio
 
 from __future__ import annotations
 
+import csv
 import dataclasses
 import functools
+import io
 import json
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -26,7 +28,8 @@ from cosim.experiments.analysis import episode_rows, fmt, level_name
 from cosim.experiments.inference import compare
 from cosim.experiments.notice import notice_cell, notice_table
 from cosim.experiments.percept_trial import run_percept_trial
-from cosim.workload_pilot import DEFAULT_FLYING_LOAD
+from cosim.experiments.results import atomic_write
+from cosim.experiments.workload_pilot import DEFAULT_FLYING_LOAD
 
 
 def _scaled_load(k: float) -> dict[str, float]:
@@ -71,7 +74,7 @@ def run_ablations(
     runs: dict[str, Sequence[Mapping[str, Any]]] = {"none": base_rows}
     for name in ABLATIONS[1:]:
         fn = functools.partial(run_percept_trial, ablation=name)
-        res = run(exp, out / "ablations" / name, trial_fn=fn, studies=False, **kwargs)
+        res = run(exp, out / "ablations" / name, trial_fn=fn, **kwargs)
         runs[name] = res.rows
     table = ablation_table(exp.factors, runs)
     others = [k for k in exp.factors if k != "cues"]
@@ -126,7 +129,7 @@ def run_sensitivity(
     for param, values in (sweep or SWEEP).items():
         for label, value in values:
             e = sweep_point(exp, param, value, repetitions)
-            res = run(e, out / "sensitivity" / f"{param}={label}", studies=False, **kwargs)
+            res = run(e, out / "sensitivity" / f"{param}={label}", **kwargs)
             table.append(sensitivity_row(param, label, res.rows, exp.factors))
     return table
 
@@ -190,3 +193,39 @@ def plain(v: Any) -> Any:
     if isinstance(v, float) and not math.isfinite(v):
         return ""
     return v
+
+
+def write_table(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
+    """A CSV of `rows` (columns in first-seen order; NaN empty; dicts as JSON)."""
+    cols: list[str] = []
+    for r in rows:
+        cols += [k for k in r if k not in cols]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: plain(v) for k, v in r.items()})
+    atomic_write(path, buf.getvalue())
+
+
+def run_studies(
+    exp: Any,
+    out: Path,
+    rows: Sequence[Mapping[str, Any]],
+    run: Callable[..., Any],
+    ablations: bool,
+    sensitivity: bool,
+    sensitivity_repetitions: int | None,
+    **kwargs: Any,
+) -> list[str]:
+    """Run the requested studies; write their CSVs; return the report's sections."""
+    lines: list[str] = []
+    if ablations:
+        table, checks = run_ablations(exp, out, rows, run, **kwargs)
+        write_table(out / "ablations.csv", table)
+        lines += ablations_markdown(table, checks)
+    if sensitivity:
+        sens = run_sensitivity(exp, out, run, sensitivity_repetitions, **kwargs)
+        write_table(out / "sensitivity.csv", sens)
+        lines += sensitivity_markdown(sens, sensitivity_repetitions)
+    return lines

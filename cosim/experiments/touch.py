@@ -22,7 +22,7 @@ paper's patterns are made of (Hace 2019, section 2.3), and nothing else:
 It never sees the powertrain state. A lever whose patterns carry nothing (cues off: a constant
 neutral friction) gives no wall, no grain, no bump and one friction level; the decoder then
 simply has nothing to report. Which belief a feature updates is the pilot's business
-(`cosim.workload_pilot`); each percept is logged with the time it was felt and what was felt.
+(`cosim.experiments.workload_pilot`); each percept is logged with the time it was felt and what was felt.
 """
 
 from __future__ import annotations

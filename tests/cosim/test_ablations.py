@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import math
 
+from cosim.contracts.messages import PowertrainState
 from cosim.experiments.ablations import PILOT_OVERRIDES, UninformativeCues, check_ablations
-from cosim.messages import PowertrainState
-from cosim.workload_pilot import WorkloadPilotParams
+from cosim.experiments.workload_pilot import WorkloadPilotParams
 
 
 def pt(t_s, powera_W, bat):

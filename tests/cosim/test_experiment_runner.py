@@ -1,6 +1,8 @@
 """A small experiment end to end with real in-process missions: Ctrl-C part way keeps the
-finished trials and the rerun skips them; the report states the conditions and counts; the
-results (read with pandas) are identical for the same seed with one worker or two."""
+finished trials and the rerun skips them; the report states the conditions and counts, the
+percept-scored time to notice (notice.csv, episodes.csv) and every comparison; the results
+(read with pandas) are identical for the same seed with one worker or two; a resume after a
+scenario edit exits 2 naming the file; a custom measure reaches the row."""
 
 from __future__ import annotations
 
@@ -15,7 +17,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from cosim.experiment import load_experiment, run_experiment
+from cosim.experiments.definition import Experiment, load_experiment
+from cosim.experiments.runner import run_experiment
 
 SMALL = """
 name = "small"
@@ -28,6 +31,9 @@ max_time_s = 80.0
 cues = [true, false]
 hand = ["a", "c"]
 """
+BUILTIN_VARIANT = (
+    Path(__file__).parents[2] / "cosim" / "experiments" / "scenarios" / "ice-failure-climb.toml"
+)
 LABELS = ["cues=on, hand=a", "cues=on, hand=c", "cues=off, hand=a", "cues=off, hand=c"]
 
 
@@ -84,20 +90,29 @@ def test_report_states_conditions_and_counts(interrupted_then_resumed):
     assert len(df) == 4
     assert sorted(df["condition"]) == sorted(LABELS)
     assert set(df["status"]) == {"ok"}
-    for col in ("time_beyond_powera_s", "reaction_time_s", "cues_missed", "lever_reversals",
+    for col in ("time_beyond_powera_s", "notice_beyond_powera_s", "cues_missed", "lever_reversals",
                 "lever_path_m", "mean_force_N", "effort_N_s", "soc_min_norm", "soc_end_norm",
                 "fuel_used_kg", "force_rms_error_N"):  # fmt: skip
         assert col in df.columns
     assert (df["sim_time_s"] == 80.0).all()
     report = (out / "report.md").read_text()
-    assert "conditions: 4; repetitions: 1; trials: 4 of 4 completed" in report
+    assert "conditions: 4; repetitions: 1; trials: 4 of 4 run" in report
+    assert set(df["response_signal"]) == {"percept"} and not df["mission_completed"].any()
     for i, label in enumerate(LABELS):
         assert re.search(rf"\| {i} \| {re.escape(label)} \| 1 \|", report)
-    assert "Effect sizes: cues=on vs cues=off" in report
+    assert "## Time to notice each cue (from percepts)" in report
+    notice = pd.read_csv(out / "notice.csv")
+    for col in ("kind", "cues", "hand", "n", "median_s", "ci_low_s", "ci_high_s", "miss_fraction"):
+        assert col in notice.columns
+    assert len(notice[notice["kind"] == "beyond_powera"]) == 4  # every cue kind x condition
+    episodes = pd.read_csv(out / "episodes.csv")
+    assert (
+        set(episodes["trial_id"]) <= set(df["trial_id"]) and len(episodes) == df["cues_total"].sum()
+    )
     summary = pd.read_csv(out / "summary.csv")
     assert set(summary["condition"]) == set(LABELS) and (summary["n"] <= 1).all()
-    effects = pd.read_csv(out / "effects.csv")
-    assert {"all", "hand=a", "hand=c"} <= set(effects["stratum"])
+    comps = pd.read_csv(out / "comparisons.csv")
+    assert {"cues=on vs cues=off", "hand=a vs hand=c"} <= set(comps["contrast"])
     for png in (out / "small.png", out / "plots" / "time_beyond_powera_s.png"):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "<table>" in (out / "report.html").read_text()
@@ -121,7 +136,41 @@ def test_changed_definition_refuses_the_old_directory(small, interrupted_then_re
     _, _, _, first = interrupted_then_resumed
     other = small / "other.toml"
     other.write_text(SMALL.replace("seed = 11", "seed = 12"))
-    from cosim.errors import UserError
+    from cosim.contracts.errors import UserError
 
     with pytest.raises(UserError, match="different definition"):
         run_experiment(load_experiment(other), first.out_dir, jobs=1, progress=False)
+
+
+def test_resume_after_a_scenario_edit_exits_2_naming_the_file(tmp_path):
+    scen = tmp_path / "climb.toml"
+    scen.write_text(BUILTIN_VARIANT.read_text())
+    (tmp_path / "e.toml").write_text(
+        'name = "edit"\nscenario = "climb.toml"\nrepetitions = 1\nmax_time_s = 5.0\n'
+        "[factors]\ncues = [true, false]\n"
+    )
+    cmd = [sys.executable, "-m", "cosim", "experiment", str(tmp_path / "e.toml"), "--jobs", "1",
+           "--out", str(tmp_path / "run"), "--quiet", "--max-trials", "1"]  # fmt: skip
+    first = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr
+    scen.write_text(scen.read_text().replace("soc_norm = 0.40", "soc_norm = 0.45"))
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 2
+    assert f"scenario {scen} changed" in again.stderr
+    assert "Traceback" not in again.stderr
+
+
+def trial_steps(messages) -> float:
+    """A custom measure: exchange steps the trial took (a function of its messages)."""
+    return float(len(messages.t_s))
+
+
+def test_a_custom_measure_reaches_the_row(tmp_path):
+    exp = Experiment(
+        "measure", factors={"cues": [True, False]}, repetitions=1, scenario="ice-failure-climb",
+        max_time_s=3.0, measures={"steps": trial_steps},
+    )  # fmt: skip
+    run = run_experiment(exp, tmp_path / "run", jobs=1, progress=False)
+    df = pd.read_csv(tmp_path / "run" / "results.csv")
+    assert run.failed == 0 and (df["steps"] == (df["sim_time_s"] / 0.01).round() + 1).all()
+    assert "steps" in set(pd.read_csv(tmp_path / "run" / "summary.csv")["metric"])

@@ -16,7 +16,7 @@ from cosim.experiments.notice import (
     notice_table,
     score_episodes,
 )
-from cosim.workload_pilot import Percept, PilotDecision
+from cosim.experiments.workload_pilot import Percept, PilotDecision
 
 
 def state(powera_W=200e3, bat="normal", battery_W=0.0, ice_W=90e3):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 from cosim.experiments.provenance import check_resume, code_version, fingerprint
 
 

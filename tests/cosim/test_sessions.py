@@ -9,7 +9,7 @@ from collections import Counter
 
 import pytest
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 from cosim.experiments.sessions import ask_tlx, parse_tlx, participant_order, williams_rows
 
 
