@@ -219,23 +219,7 @@ def run_experiment(
         bar.update(row.get("condition", ""), ok)
 
     t_start = time.perf_counter()
-    if jobs == 1 or len(todo) <= 1:
-        for t in todo:
-            keep(_worker((exp, t, trial_fn)))
-    else:
-        # spawned workers (a fresh interpreter each: JSBSim and the JIT start clean); on Ctrl-C
-        # the workers are terminated at once and only finished trials are kept
-        ctx = mp.get_context("spawn")
-        pool = ctx.Pool(min(jobs, len(todo)))
-        try:
-            for row in pool.imap_unordered(_worker, [(exp, t, trial_fn) for t in todo]):
-                keep(row)
-        except BaseException:
-            pool.terminate()
-            pool.join()
-            raise
-        pool.close()
-        pool.join()
+    _run_todo(exp, todo, trial_fn, jobs, keep)
     trials_wall_s = time.perf_counter() - t_start
     rows = [
         done[t.trial_id]
@@ -249,6 +233,33 @@ def run_experiment(
     )
     report_path, fig = write_report(exp, out, rows, total=len(trials), extra=extra)
     return ExperimentRun(out, rows, ran, skipped, failed, report_path, fig, trials_wall_s)
+
+
+def _run_todo(
+    exp: Experiment,
+    todo: list[Trial],
+    trial_fn: Callable[[Experiment, Trial], dict[str, Any]],
+    jobs: int,
+    keep: Callable[[dict[str, Any]], None],
+) -> None:
+    """Run the trials in turn (one job) or on a pool of spawned workers, keeping each row."""
+    if jobs == 1 or len(todo) <= 1:
+        for t in todo:
+            keep(_worker((exp, t, trial_fn)))
+        return
+    # spawned workers (a fresh interpreter each: JSBSim and the JIT start clean); on Ctrl-C
+    # the workers are terminated at once and only finished trials are kept
+    ctx = mp.get_context("spawn")
+    pool = ctx.Pool(min(jobs, len(todo)))
+    try:
+        for row in pool.imap_unordered(_worker, [(exp, t, trial_fn) for t in todo]):
+            keep(row)
+    except BaseException:
+        pool.terminate()
+        pool.join()
+        raise
+    pool.close()
+    pool.join()
 
 
 def _counterbalanced(trials: list[Trial], participant_index: int) -> list[Trial]:
