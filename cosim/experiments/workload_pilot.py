@@ -453,7 +453,9 @@ class WorkloadPilot:
         elif felt.feature == "grain":
             self._perceive(felt.t_s, "haptic", "grain", ("battery_low",), {"battery_low": True})
         elif felt.feature == "smooth":
-            self._perceive(felt.t_s, "haptic", "smooth", (), {"battery_low": False})
+            # the absence of a pattern is no evidence: a lever that carries no cue (cues off)
+            # is smooth too, and the pilot is not told which lever it holds
+            self._perceive(felt.t_s, "haptic", "smooth", (), {})
         elif felt.feature == "bump":
             self._perceive(felt.t_s, "haptic", "bump", (), {"ice_shaft_W": at_W})
         else:
