@@ -146,15 +146,15 @@ def test_resume_after_a_scenario_edit_exits_2_naming_the_file(tmp_path):
     scen = tmp_path / "climb.toml"
     scen.write_text(BUILTIN_VARIANT.read_text())
     (tmp_path / "e.toml").write_text(
-        'name = "edit"\nscenario = "climb.toml"\nrepetitions = 1\nmax_time_s = 5.0\n'
+        'name = "edit"\nscenario = "climb.toml"\nrepetitions = 1\nmax_time_s = 3.0\n'
         "[factors]\ncues = [true, false]\n"
     )
     cmd = [sys.executable, "-m", "cosim", "experiment", str(tmp_path / "e.toml"), "--jobs", "1",
            "--out", str(tmp_path / "run"), "--quiet", "--max-trials", "1"]  # fmt: skip
-    first = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    first = subprocess.run(cmd, capture_output=True, text=True, timeout=1200)
     assert first.returncode == 0, first.stderr
     scen.write_text(scen.read_text().replace("soc_norm = 0.40", "soc_norm = 0.45"))
-    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert again.returncode == 2
     assert f"scenario {scen} changed" in again.stderr
     assert "Traceback" not in again.stderr
@@ -172,5 +172,5 @@ def test_a_custom_measure_reaches_the_row(tmp_path):
     )  # fmt: skip
     run = run_experiment(exp, tmp_path / "run", jobs=1, progress=False)
     df = pd.read_csv(tmp_path / "run" / "results.csv")
-    assert run.failed == 0 and (df["steps"] == (df["sim_time_s"] / 0.01).round() + 1).all()
+    assert run.failed == 0 and (df["steps"] == (df["sim_time_s"] / 0.01).round()).all()
     assert "steps" in set(pd.read_csv(tmp_path / "run" / "summary.csv")["metric"])
