@@ -94,10 +94,21 @@ def _pairs(cells: Sequence[Mapping[str, Any]], others: Sequence[str]):
     return [(on[k], off[k]) for k in on if k in off]
 
 
+def touch_evidence(episodes: Sequence[Mapping[str, Any]], kind: str) -> str:
+    """How many `kind` episodes with cues on were noticed through touch (the mechanism)."""
+    on = [e for e in episodes if e.get("kind") == kind and e.get("cues") is True]
+    haptic = sum(1 for e in on if e.get("channel") == "haptic")
+    return f"{kind} with cues on noticed through touch: {haptic} of {len(on)}"
+
+
 def check_ablations(
-    table: Sequence[Mapping[str, Any]], others: Sequence[str]
+    table: Sequence[Mapping[str, Any]],
+    others: Sequence[str],
+    episodes: Mapping[str, Sequence[Mapping[str, Any]]] | None = None,
 ) -> list[tuple[str, bool, str]]:
-    """(check, passed, evidence) for each ablation present in `table` (ablations.csv rows)."""
+    """(check, passed, evidence) for each ablation present in `table` (ablations.csv rows);
+    `episodes` (per ablation, episodes.csv rows) adds which channel noticed the cues."""
+    episodes = episodes or {}
     out: list[tuple[str, bool, str]] = []
     blind = _cells(table, "blind")
     if blind:
@@ -119,7 +130,12 @@ def check_ablations(
                 "touch off: cues on = cues off within the interval",
                 not bad,
                 f"{len(touch) - len(bad)} of {len(touch)} cells overlap"
-                + (f"; not: {', '.join(_cell_name(r, others) for r in bad)}" if bad else ""),
+                + (f"; not: {', '.join(_cell_name(r, others) for r in bad)}" if bad else "")
+                + (
+                    f"; {touch_evidence(episodes['touch_off'], 'beyond_powera')}"
+                    if "touch_off" in episodes
+                    else ""
+                ),
             )
         )
     unin = [
@@ -139,7 +155,13 @@ def check_ablations(
             (
                 "uninformative lever: the ICE failure not noticed earlier with cues",
                 not earlier,
-                f"{len(unin) - len(earlier)} of {len(unin)} cells not earlier",
+                f"{len(unin) - len(earlier)} of {len(unin)} cells not earlier"
+                + (f"; not: {', '.join(_cell_name(r, others) for r in earlier)}" if earlier else "")
+                + (
+                    f"; {touch_evidence(episodes['uninformative_lever'], 'beyond_powera')}"
+                    if "uninformative_lever" in episodes
+                    else ""
+                ),
             )
         )
     return out

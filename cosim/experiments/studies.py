@@ -78,7 +78,8 @@ def run_ablations(
         runs[name] = res.rows
     table = ablation_table(exp.factors, runs)
     others = [k for k in exp.factors if k != "cues"]
-    return table, check_ablations(table, others)
+    episodes = {name: episode_rows(list(exp.factors), rows) for name, rows in runs.items()}
+    return table, check_ablations(table, others, episodes)
 
 
 def sweep_point(exp: Any, param: str, value: Any, repetitions: int | None) -> Any:

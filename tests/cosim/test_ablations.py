@@ -67,3 +67,19 @@ def test_checks_pass_and_fail_as_built():
         cell("uninformative_lever", "beyond_powera", False, 9.0, 4.0, 14.0, 0.4),
     ]
     assert not any(ok for _, ok, _ in check_ablations(bad, ["hand"]))
+
+
+def test_the_evidence_names_the_channel_that_noticed():
+    eps = {"uninformative_lever": [
+        {"kind": "beyond_powera", "cues": True, "channel": "visual"},
+        {"kind": "beyond_powera", "cues": True, "channel": "haptic"},
+        {"kind": "beyond_powera", "cues": False, "channel": "visual"},
+    ]}  # fmt: skip
+    nan = math.nan
+    table = [
+        cell("uninformative_lever", "beyond_powera", True, 9.0, 5.0, 15.0, 0.4),
+        cell("uninformative_lever", "beyond_powera", False, 8.0, 4.0, 14.0, 0.4),
+        cell("blind", "beyond_powera", True, nan, nan, nan, 1.0),
+    ]
+    (_, _, _blind), (_, _, unin) = check_ablations(table, ["hand"], eps)
+    assert "noticed through touch: 1 of 2" in unin
