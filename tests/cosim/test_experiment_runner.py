@@ -165,12 +165,14 @@ def trial_steps(messages) -> float:
     return float(len(messages.t_s))
 
 
-def test_a_custom_measure_reaches_the_row(tmp_path):
+def test_a_custom_measure_reaches_the_row_and_every_trial_is_recorded(tmp_path):
     exp = Experiment(
         "measure", factors={"cues": [True, False]}, repetitions=1, scenario="ice-failure-climb",
-        max_time_s=3.0, measures={"steps": trial_steps},
+        max_time_s=3.0, measures={"steps": trial_steps}, record_trials=True,
     )  # fmt: skip
     run = run_experiment(exp, tmp_path / "run", jobs=1, progress=False)
     df = pd.read_csv(tmp_path / "run" / "results.csv")
+    for tid in df["trial_id"]:  # and a recording of every trial
+        assert (tmp_path / "run" / "recordings" / f"{tid}.mcap").stat().st_size > 1000
     assert run.failed == 0 and (df["steps"] == (df["sim_time_s"] / 0.01).round()).all()
     assert "steps" in set(pd.read_csv(tmp_path / "run" / "summary.csv")["metric"])
