@@ -127,8 +127,9 @@ class SpeedClock:
     """Simulated seconds on the wall clock at a speed factor that may change: t = t0 + (wall -
     wall0) x speed, re-anchored at each change (a product `monotonic() * speed` would jump)."""
 
-    def __init__(self, speed: float = 1.0) -> None:
-        self._anchor = (0.0, time.monotonic(), float(speed))
+    def __init__(self, speed: float = 1.0, wall: Callable[[], float] = time.monotonic) -> None:
+        self._wall = wall  # the wall clock, injectable for tests
+        self._anchor = (0.0, wall(), float(speed))
 
     @property
     def speed(self) -> float:
@@ -136,11 +137,11 @@ class SpeedClock:
 
     def __call__(self) -> float:
         t0, wall0, speed = self._anchor  # one tuple: read whole by any thread
-        return t0 + (time.monotonic() - wall0) * speed
+        return t0 + (self._wall() - wall0) * speed
 
     def set_speed(self, speed: float) -> None:
         t0, wall0, old = self._anchor
-        now = time.monotonic()
+        now = self._wall()
         self._anchor = (t0 + (now - wall0) * old, now, float(speed))
 
 

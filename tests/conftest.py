@@ -1,10 +1,31 @@
-"""Shared test helpers: free loopback ports, so every test's Zenoh and viser servers get their own."""
+"""Shared test helpers: free loopback ports, so every test's Zenoh and viser servers get their own;
+a hypothesis profile for every run; and the guard that keeps unmarked tests off the network.
+
+A test that opens a Zenoh session or an IP socket must be marked `bus` (or `browser`, for
+chromium); one that starts a local process without network (the CLI, ruff) `process`. The guard
+fails a test at once, naming what it tried, when its markers do not allow it; so
+`pytest -m "not bus and not browser"` opens no socket (and passes under `unshare -n`), and
+`-m "not bus and not browser and not process"` starts no process either.
+"""
 
 from __future__ import annotations
 
+import multiprocessing.process
+import os
 import socket
+import subprocess
 
 import pytest
+from hypothesis import settings
+
+# One fixed profile for every run (CI and developers alike): no deadline (the machine is shared
+# and loaded; speed is `cosim bench`'s), the failing example's reproduction blob printed, and no
+# example database, so a run depends only on its seed (pytest prints it on a failure as
+# `--hypothesis-seed=N`; add the shrunk example to the test as an explicit @example).
+settings.register_profile("flightdeck", deadline=None, print_blob=True, database=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "flightdeck"))
+
+_NET_FAMILIES = {socket.AF_INET, socket.AF_INET6}
 
 
 def free_port() -> int:
@@ -17,3 +38,91 @@ def free_port() -> int:
 @pytest.fixture
 def port() -> int:
     return free_port()
+
+
+class UnmarkedNetworkUse(AssertionError):
+    """A test opened a socket, a Zenoh session or a process that its markers do not allow."""
+
+
+def _allowed(item: pytest.Item) -> tuple[bool, bool]:
+    """(network, processes) the item's markers allow: bus and browser both, process the second."""
+    net = (
+        item.get_closest_marker("bus") is not None or item.get_closest_marker("browser") is not None
+    )
+    return net, net or item.get_closest_marker("process") is not None
+
+
+class _Guard:
+    """Replaces the ways a test reaches the network or starts a process, for one test phase."""
+
+    def __init__(self, where: str, network: bool, processes: bool) -> None:
+        self.mp = pytest.MonkeyPatch()
+        self.where = where
+        self.network = network
+        self.processes = processes
+
+    def deny(self, what: str):
+        where = self.where
+
+        def refuse(*args, **kwargs):
+            raise UnmarkedNetworkUse(
+                f"{where} {what} but is not marked for it: mark it bus (Zenoh, sockets), "
+                "browser or process (see tests/conftest.py)"
+            )
+
+        return refuse
+
+    def __enter__(self) -> _Guard:
+        mp = self.mp
+        if not self.network:
+            real_init = socket.socket.__init__
+            deny_socket = self.deny
+
+            def guarded_init(sock, family=-1, type=-1, proto=-1, fileno=None):
+                fam = socket.AF_INET if family == -1 and fileno is None else family
+                if fam in _NET_FAMILIES:
+                    deny_socket(f"opened a socket ({socket.AddressFamily(fam).name})")()
+                real_init(sock, family, type, proto, fileno)
+
+            mp.setattr(socket.socket, "__init__", guarded_init)
+            try:
+                import zenoh
+            except ImportError:  # pragma: no cover - zenoh is a runtime dependency
+                pass
+            else:
+                mp.setattr(zenoh, "open", self.deny("opened a Zenoh session"))
+        if not self.processes:
+            mp.setattr(subprocess.Popen, "__init__", self.deny("started a process"))
+            mp.setattr(multiprocessing.process.BaseProcess, "start", self.deny("started a process"))
+            for name in ("fork", "forkpty", "posix_spawn", "posix_spawnp", "system"):
+                if hasattr(os, name):
+                    mp.setattr(os, name, self.deny(f"called os.{name}"))
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.mp.undo()
+
+
+def _guarded(item: pytest.Item):
+    net, procs = _allowed(item)
+    return _Guard(item.nodeid, net, procs)
+
+
+# every phase of a test is guarded, so a module- or session-scoped fixture set up (or torn down)
+# for a test is held to that test's markers too
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_setup(item):
+    with _guarded(item):
+        yield
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_call(item):
+    with _guarded(item):
+        yield
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_teardown(item, nextitem):
+    with _guarded(item):
+        yield

@@ -19,17 +19,35 @@ def state(x_m: float) -> LeverState:
     )
 
 
-def wait_for(pred, timeout_s: float = 3.0) -> bool:
+def wait_for(pred, timeout_s: float = 10.0) -> bool:
+    """Poll `pred` until it holds or the (generous) deadline passes."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if pred():
             return True
-        time.sleep(0.005)
+        time.sleep(0.005)  # polling interval of this wait, not a wait of its own
     return pred()
+
+
+def subscriptions_reached(sub_side: bus.Bus, pub_side: bus.Bus, timeout_s: float = 10.0) -> bool:
+    """True once `pub_side` has seen every subscription `sub_side` declared so far.
+
+    One more subscriber on a probe key, declared last: Zenoh carries a session's declarations
+    in order over the link, so when the probe matches, every earlier subscription has arrived.
+    """
+    key = f"{sub_side.keys.prefix}/probe"
+    probe = sub_side.subscriber(key, Event)
+    pub = pub_side.publisher(key, Event)
+    try:
+        return pub.wait_matching(timeout_s)
+    finally:
+        pub.undeclare()
+        probe.undeclare()
 
 
 @pytest.fixture
 def pair():
+    """Two peer sessions on a free loopback port (tests taking it are marked bus)."""
     port = free_port()
     a = bus.BusConfig(run="t1", listen=(f"tcp/127.0.0.1:{port}",))
     b = bus.BusConfig(run="t1", connect=(f"tcp/127.0.0.1:{port}",))
@@ -103,13 +121,14 @@ def test_keys_are_under_the_run_prefix():
     assert k.alive("device") == "flightdeck/r7/alive/device"
 
 
+@pytest.mark.bus
 def test_publisher_fills_seq_and_time_and_reader_gets_latest(pair):
     A, B = pair
     latest = A.subscriber(A.keys.state, LeverState)
     fifo = A.subscriber(A.keys.state, LeverState, queue_size=64)
     seen = []
     A.subscriber(A.keys.state, LeverState, callback=lambda m, k: seen.append((k, m.seq)))
-    time.sleep(0.3)  # let the subscriptions propagate
+    assert subscriptions_reached(A, B)
     pub = B.publisher(B.keys.state, LeverState, reliable=True)
     for i in range(10):
         sent = pub.put(state(0.01 * i), t_s=i / 100)
@@ -129,11 +148,12 @@ def test_publisher_fills_seq_and_time_and_reader_gets_latest(pair):
         pub.put(Event(kind="x"))
 
 
+@pytest.mark.bus
 def test_bad_payloads_are_counted_with_the_reason(pair, caplog):
     A, B = pair
     sub = A.subscriber(A.keys.state, LeverState, queue_size=64)
-    time.sleep(0.3)
     pub = B.publisher(B.keys.state, LeverState, reliable=True)
+    assert pub.wait_matching(10.0)
     bad = [b"", b"\xff\xfe", b"[]", b'{"schema": 2}', b'{"position_m": "x"}', b"{" * 5000]
     for p in bad:
         pub.put_raw(p)
@@ -153,22 +173,23 @@ def test_bad_payloads_are_counted_with_the_reason(pair, caplog):
     assert sum("rejected a payload" in r.message for r in caplog.records) < len(bad)
 
 
+@pytest.mark.bus
 def test_nested_messages_round_trip(pair):
     A, B = pair
     sub = A.subscriber(A.keys.step, LeverStep, queue_size=4)
-    time.sleep(0.3)
+    pub = B.publisher(B.keys.step, LeverStep, reliable=True)
+    assert pub.wait_matching(10.0)
     pt = PowertrainState(
         powerd_W=1.5e4, powera_W=2e5, power_shaft_W=1.5e4, ice_power_W=0.1, generator_power_W=0.2,
         battery_power_W=-3.0, motor_power_W=1.6e4, ice_available_W=1.9e5, soc_norm=0.7,
         bat_stat="normal", charging=False, regenerating=False, flow_case="a", fuel_kg=40.0,
         battery_temp_K=300.0, failures=("ice",),
     )  # fmt: skip
-    req = B.publisher(B.keys.step, LeverStep, reliable=True).put(
-        LeverStep(step=3, powertrain=pt, cues_on=False), t_s=0.03
-    )
+    req = pub.put(LeverStep(step=3, powertrain=pt, cues_on=False), t_s=0.03)
     assert sub.get(2.0) == req
 
 
+@pytest.mark.bus
 def test_liveliness_token_and_watch(pair):
     A, B = pair
     changes = []
@@ -183,6 +204,7 @@ def test_liveliness_token_and_watch(pair):
     assert w.lost_count == 1
 
 
+@pytest.mark.bus
 def test_queryable_answers_info(pair):
     A, B = pair
     info = DeviceInfo(
@@ -190,10 +212,14 @@ def test_queryable_answers_info(pair):
         state_rate_Hz=100.0, control_rate_Hz=10_000.0,
     )  # fmt: skip
     B.queryable(B.keys.info, lambda: info)
-    time.sleep(0.3)
-    assert A.query(A.keys.info, DeviceInfo, timeout_s=2.0) == [info]
+    # asked again until the queryable's declaration has reached A (a query before gets nothing)
+    answers: list[list[DeviceInfo]] = []
+    assert wait_for(lambda: answers.append(A.query(A.keys.info, DeviceInfo, 0.5)) or answers[-1])
+    assert answers[-1] == [info]
+    assert all(a in ([], [info]) for a in answers)
 
 
+@pytest.mark.bus
 def test_router_mode_routes_between_clients():
     port = free_port()
     ep = (f"tcp/127.0.0.1:{port}",)
@@ -203,8 +229,9 @@ def test_router_mode_routes_between_clients():
         bus.open_bus(bus.BusConfig(run="r", mode="client", connect=ep)) as c2,
     ):
         sub = c1.subscriber(c1.keys.events, Event, queue_size=4)
-        time.sleep(0.3)
-        c2.publisher(c2.keys.events, Event, reliable=True).put(Event(kind="lever_lost"))
+        pub = c2.publisher(c2.keys.events, Event, reliable=True)
+        assert pub.wait_matching(10.0)
+        pub.put(Event(kind="lever_lost"))
         got = sub.get(3.0)
         assert got is not None and got.kind == "lever_lost"
 
@@ -224,6 +251,7 @@ def test_a_config_file_that_opens_every_interface_is_warned_about(tmp_path, capl
     assert not caplog.records
 
 
+@pytest.mark.bus
 def test_matching_status_and_observer_only_streams(pair):
     A, B = pair
     pub = B.publisher(B.keys.aircraft, Event, observers_only=True)
@@ -287,6 +315,7 @@ def test_config_file_from_the_environment(tmp_path, monkeypatch):
         bus.BusConfig().zenoh_config()
 
 
+@pytest.mark.bus
 def test_poll_reader_decodes_on_the_callers_thread_and_counts_every_sample(pair):
     A, B = pair
     sub = A.subscriber(A.keys.state, LeverState, fifo=64)
@@ -294,9 +323,9 @@ def test_poll_reader_decodes_on_the_callers_thread_and_counts_every_sample(pair)
     with pytest.raises(TypeError):
         other.poll()
     other.undeclare()  # (it would count every sample a second time)
-    time.sleep(0.3)
     assert sub.poll() is None  # nothing yet: None at once
     pub = B.publisher(B.keys.state, LeverState, reliable=True)
+    assert pub.wait_matching(10.0)
     for i in range(5):
         pub.put(state(0.01 * i))
         pub.put_raw(b'{"position_m": "x"}')
@@ -320,11 +349,12 @@ def test_poll_reader_decodes_on_the_callers_thread_and_counts_every_sample(pair)
     assert sub.poll() is None  # undeclared: nothing, no exception
 
 
+@pytest.mark.bus
 def test_remote_only_leaves_out_the_sessions_own_messages(pair):
     A, B = pair
     own = A.subscriber(A.keys.intent, LeverState, queue_size=8, remote_only=True)
     every = A.subscriber(A.keys.intent, LeverState, queue_size=8)
-    time.sleep(0.3)
+    assert subscriptions_reached(A, B)
     A.publisher(A.keys.intent, LeverState, reliable=True).put(state(0.01))
     B.publisher(B.keys.intent, LeverState, reliable=True).put(state(0.02))
     assert {every.get(2.0).position_m, every.get(2.0).position_m} == {0.01, 0.02}

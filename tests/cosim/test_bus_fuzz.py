@@ -131,6 +131,7 @@ def test_generator_makes_only_invalid_payloads():
                 messages.decode(kind, p)
 
 
+@pytest.mark.bus
 def test_host_side_survives_and_counts_every_bad_payload():
     ep = f"tcp/127.0.0.1:{free_port()}"
     with open_bus(BusConfig(run="fz", listen=(ep,))) as bus:
@@ -162,6 +163,7 @@ def _stop_and_stats(proc) -> dict:
     return json.loads(out.decode().strip().splitlines()[-1])
 
 
+@pytest.mark.bus
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 def test_lever_side_survives_and_counts_every_bad_payload(mode):
     ep = f"tcp/127.0.0.1:{free_port()}"
@@ -198,6 +200,7 @@ def test_lever_side_survives_and_counts_every_bad_payload(mode):
             assert per_key[key]["rejected"] == N, (key, per_key[key])
 
 
+@pytest.mark.bus
 def test_web_view_process_side_survives_and_counts_every_bad_payload():
     """The web view's bus side (web.live.LiveLink) reads every host and lever key and cmd/*."""
     live = pytest.importorskip("web.live")
@@ -236,6 +239,7 @@ def test_web_view_process_side_survives_and_counts_every_bad_payload():
         link.close()
 
 
+@pytest.mark.bus
 def test_the_mission_host_process_survives_and_counts_every_bad_payload():
     """`cosim run` itself (a real-time host with its lever controller): 1,000 bad payloads on
     each key only the host reads, run control (cmd/*) and the virtual lever's intent; the run

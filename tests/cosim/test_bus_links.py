@@ -25,6 +25,8 @@ from tests.cosim.busutil import (
     wait_for,
 )
 
+pytestmark = pytest.mark.bus
+
 LMAP = PowerLeverMap()
 
 

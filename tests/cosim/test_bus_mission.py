@@ -9,6 +9,8 @@ import pytest
 
 from cosim.recording import read_recording
 
+pytestmark = pytest.mark.bus
+
 mission = pytest.importorskip("cosim.mission")
 
 LINK_EVENTS = {"start", "lever_link_up", "lever_link_down"}

@@ -3,7 +3,11 @@
 import subprocess
 import sys
 
+import pytest
+
 from cosim import __version__
+
+pytestmark = pytest.mark.process
 
 
 def cosim(*args: str) -> subprocess.CompletedProcess:

@@ -17,6 +17,8 @@ import pytest
 
 from cosim.experiment import load_experiment, run_experiment
 
+pytestmark = pytest.mark.process
+
 SMALL = """
 name = "small"
 description = "Two cue conditions x two hand sets, one repetition, the first 80 s of the variant."

@@ -167,6 +167,7 @@ def test_web_pilot_needs_the_bus(tmp_path):
     assert main(["run", str(f), "--mode", "in-process", "--no-record", "--json"]) == 2
 
 
+@pytest.mark.process
 def test_in_process_imports_no_bus_code():
     import subprocess
     import sys

@@ -73,6 +73,7 @@ def test_not_an_mcap_file(tmp_path):
         list(read_recording(bad))
 
 
+@pytest.mark.process
 def test_sigterm_during_a_run_leaves_a_complete_readable_recording(tmp_path):
     rec = tmp_path / "run.mcap"
     proc = subprocess.Popen(
@@ -180,6 +181,7 @@ except KeyboardInterrupt:
 """
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_in_the_middle_of_writing_never_breaks_a_chunk(tmp_path, sig):
     """A writer that does nothing but write, interrupted at random moments: every file's

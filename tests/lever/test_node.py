@@ -39,6 +39,7 @@ def test_params_are_checked():
         (["--duration", "-1"], "--duration"),
     ],
 )
+@pytest.mark.process
 def test_cosim_lever_bad_input_exits_2_without_traceback(args, what):
     r = subprocess.run(
         [sys.executable, "-m", "cosim", "lever", "--connect", "tcp/127.0.0.1:9", *args],
@@ -81,6 +82,7 @@ def _req(k: int) -> LeverStep:
     return LeverStep(t_s=t, step=k, powertrain=powertrain(t), intent=intent(t))
 
 
+@pytest.mark.bus
 def test_lockstep_repeats_from_cache_and_restarts_on_a_new_run(host):
     ep, bus = host
     replies = bus.subscriber(bus.keys.reply, LeverReply, queue_size=64)
@@ -106,6 +108,7 @@ def test_lockstep_repeats_from_cache_and_restarts_on_a_new_run(host):
         assert node.resets == 1
 
 
+@pytest.mark.bus
 def test_lockstep_lever_fades_when_the_host_is_gone(host):
     ep, bus = host
     states = []
@@ -127,6 +130,7 @@ def test_lockstep_lever_fades_when_the_host_is_gone(host):
         assert free and free[-1].t_s > states[4].t_s  # the lever's clock runs on
 
 
+@pytest.mark.bus
 def test_realtime_cue_logic_drives_an_external_device(host):
     """--device external: scenes computed from the host's newest request and the device's
     reported position, labelled with the request's time; one neutral scene when the host goes."""
@@ -169,19 +173,29 @@ def test_realtime_cue_logic_drives_an_external_device(host):
 
 
 def test_speed_clock_is_continuous_across_a_change():
+    """On an injected wall clock: simulated time is wall time x speed, re-anchored at a change
+    (no jump), and a later change keeps what was accumulated."""
     from lever.node import SpeedClock
 
-    clock = SpeedClock(2.0)
-    time.sleep(0.05)
+    wall = [100.0]
+    clock = SpeedClock(2.0, wall=lambda: wall[0])
+    assert clock() == 0.0
+    wall[0] += 0.05
     before = clock()
+    assert before == pytest.approx(0.1, rel=1e-12)
     clock.set_speed(10.0)
-    after = clock()
-    assert 0.09 <= before <= after < before + 0.01  # no jump: only 10x the little time since
-    time.sleep(0.05)
-    assert clock() - after == pytest.approx(0.5, abs=0.1)
+    assert clock() == before  # no jump at the change
+    wall[0] += 0.05
+    assert clock() == pytest.approx(before + 0.5, rel=1e-12)
     assert clock.speed == 10.0
+    clock.set_speed(0.5)
+    wall[0] += 2.0
+    assert clock() == pytest.approx(before + 0.5 + 1.0, rel=1e-12)
+    # the product `wall x speed` it replaces would have jumped by 100 s x (0.5 - 10)
+    assert abs(clock() - wall[0] * 0.5) > 10.0
 
 
+@pytest.mark.bus
 def test_realtime_lever_follows_the_hosts_speed_factor(host):
     """cmd/speed (the web view's speed choice, which the host obeys) paces the lever node as
     well: its loop period and its device's clock; a value the host would refuse is counted."""
@@ -198,11 +212,11 @@ def test_realtime_lever_follows_the_hosts_speed_factor(host):
         cmd.put(Command(name="speed", value="4"))
         assert wait_for(lambda: node.speed == 4.0, 10.0)
         assert node.pacer.period_s == pytest.approx(period1 / 4)
-        ticks0, t0 = node.protocol_device.tick, time.monotonic()
-        time.sleep(0.5)
-        # the device now runs four times as fast as the wall clock (less a stall or two)
-        rate = (node.protocol_device.tick - ticks0) / 10_000 / (time.monotonic() - t0)
-        assert 2.5 < rate <= 4.2, rate
+        # the device's clock is the node's, now at 4x, and the device keeps stepping on it (the
+        # rate it reaches on the wall clock is a real-time figure: `cosim bench`, not a test)
+        assert node.clock.speed == 4.0 and node.protocol_device._clock == node.clock
+        ticks0 = node.protocol_device.tick
+        assert wait_for(lambda: node.protocol_device.tick >= ticks0 + 2_000, 30.0)
         for bad in ("fast", "0", "1e9"):
             cmd.put(Command(name="speed", value=bad))
         key = bus.keys.cmd("speed")

@@ -4,6 +4,8 @@ import socket
 import subprocess
 import sys
 
+import pytest
+
 
 def cosim(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
@@ -11,6 +13,7 @@ def cosim(*args: str) -> subprocess.CompletedProcess:
     )
 
 
+@pytest.mark.bus
 def test_web_port_in_use_is_refused_rather_than_moved():
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -21,6 +24,7 @@ def test_web_port_in_use_is_refused_rather_than_moved():
     assert f"127.0.0.1:{port}" in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.process
 def test_replay_of_a_file_that_is_not_a_recording(tmp_path):
     bad = tmp_path / "notes.mcap"
     bad.write_text("not an MCAP file\n" * 10)
@@ -29,6 +33,7 @@ def test_replay_of_a_file_that_is_not_a_recording(tmp_path):
     assert "notes.mcap" in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.process
 def test_bad_rate_and_speed():
     assert cosim("web", "--rate", "0", "--duration", "1").returncode == 2
     r = cosim("replay", "x.mcap", "--speed", "-1")
