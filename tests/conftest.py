@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import multiprocessing.process
 import os
+import random
 import socket
 import subprocess
 
@@ -20,10 +21,41 @@ from hypothesis import settings
 
 # One fixed profile for every run (CI and developers alike): no deadline (the machine is shared
 # and loaded; speed is `cosim bench`'s), the failing example's reproduction blob printed, and no
-# example database, so a run depends only on its seed (pytest prints it on a failure as
-# `--hypothesis-seed=N`; add the shrunk example to the test as an explicit @example).
+# example database, so a run depends only on its seed. Without --hypothesis-seed a run draws one
+# seed for every test, prints it in the header and again after a failure; a failure found so is
+# then added to its test as an explicit @example (with a comment naming the seed).
 settings.register_profile("flightdeck", deadline=None, print_blob=True, database=None)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "flightdeck"))
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    from hypothesis import core
+
+    if config.getoption("hypothesis_seed", None) is None:
+        core.global_force_seed = random.SystemRandom().randrange(1, 2**31)
+
+
+def _hypothesis_seed() -> object:
+    from hypothesis import core
+
+    return core.global_force_seed
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    return (
+        f"hypothesis seed {_hypothesis_seed()} (repeat it: --hypothesis-seed={_hypothesis_seed()})"
+    )
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:
+    failed = terminalreporter.stats.get("failed", [])
+    if any("hypothesis" in getattr(r, "keywords", {}) for r in failed):
+        seed = _hypothesis_seed()
+        terminalreporter.write_line(
+            f"hypothesis: a property failed with --hypothesis-seed={seed}; rerun with it, then add "
+            "the falsifying example to the test as an @example"
+        )
+
 
 _NET_FAMILIES = {socket.AF_INET, socket.AF_INET6}
 
