@@ -28,6 +28,23 @@ settings.register_profile("flightdeck", deadline=None, print_blob=True, database
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "flightdeck"))
 
 
+def pytest_addoption(parser: pytest.Parser) -> None:
+    parser.addoption(
+        "--repeat",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run every selected test N times, as [repK] (scripts/flake-hunt uses it)",
+    )
+
+
+def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
+    n = metafunc.config.getoption("repeat")
+    if n > 1:
+        metafunc.fixturenames.append("_repeat")
+        metafunc.parametrize("_repeat", range(n), ids=[f"rep{k}" for k in range(n)])
+
+
 def pytest_configure(config: pytest.Config) -> None:
     from hypothesis import core
 
