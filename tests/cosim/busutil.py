@@ -39,7 +39,7 @@ def wait_for(pred, timeout_s: float = 5.0, every_s: float = 0.005) -> bool:
     while time.monotonic() < deadline:
         if pred():
             return True
-        time.sleep(every_s)
+        time.sleep(every_s)  # polling interval of this wait
     return bool(pred())
 
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import random
 import signal
-import time
+from contextlib import contextmanager
 
 import msgspec
 import pytest
@@ -100,10 +100,11 @@ def bad_payloads(
     return out
 
 
-def _attack(
-    ep: str, run: str, targets: dict[str, type], seed: int = 1, peers: int = 1, until=None
-) -> None:
-    """Publish N bad payloads on every target key from a new peer that connects to `ep`.
+@contextmanager
+def _attacking(ep: str, run: str, targets: dict[str, type], seed: int = 1, peers: int = 1):
+    """Publish N bad payloads on every target key from a new peer that connects to `ep`; the
+    attacker's session stays open for the body of the `with` (closing it at once could drop
+    what is still queued), so the caller reads the counts inside it.
 
     `peers`: the sessions it must be linked to first. Zenoh peers do not forward for each
     other: until gossip has linked the attacker directly to a peer in another process (the
@@ -115,11 +116,13 @@ def _attack(
             assert pub.wait_matching(10.0), key  # puts before that would reach no one
             for p in bad_payloads(kind, N, seed + i):
                 pub.put_raw(p)
-        # closing the session at once could drop what is still queued
-        if until is not None:
-            assert wait_for(until, 30.0)
-        else:
-            time.sleep(1.0)
+        yield atk
+
+
+def _attack(ep: str, run: str, targets: dict[str, type], until, seed: int = 1) -> None:
+    """`_attacking`, the session closed once `until()` holds (the receiver counted them all)."""
+    with _attacking(ep, run, targets, seed):
+        assert wait_for(until, 30.0)
 
 
 def test_generator_makes_only_invalid_payloads():
@@ -183,17 +186,18 @@ def test_lever_side_survives_and_counts_every_bad_payload(mode):
         with lever_process(ep, "fz", "--mode", mode, "--json") as proc:
             watch = bus.watch("lever")
             assert watch.wait_alive(LEVER_UP_S)
-            _attack(ep, "fz", targets, peers=2)  # this test's session and the lever
-            # still serving: a valid exchange is answered
-            link = (LockstepLink if mode == "lockstep" else RealtimeLink)(bus)
-            assert link.wait_for_lever(LEVER_UP_S)
-            if mode == "lockstep":
-                assert link.exchange(0, 0.0, powertrain(0.0), intent(0.0)) is not None
-            else:
-                assert wait_for(
-                    lambda: link.exchange(0, 0.0, powertrain(0.0), intent(0.0)) is not None, 30.0
-                )
-            stats = _stop_and_stats(proc)
+            with _attacking(ep, "fz", targets, peers=2):  # this test's session and the lever
+                # still serving: a valid exchange is answered
+                link = (LockstepLink if mode == "lockstep" else RealtimeLink)(bus)
+                assert link.wait_for_lever(LEVER_UP_S)
+                if mode == "lockstep":
+                    assert link.exchange(0, 0.0, powertrain(0.0), intent(0.0)) is not None
+                else:
+                    assert wait_for(
+                        lambda: link.exchange(0, 0.0, powertrain(0.0), intent(0.0)) is not None,
+                        30.0,
+                    )
+                stats = _stop_and_stats(proc)  # the counts, read while the attacker is there
             link.close()
         per_key = stats["bus"]["keys"]
         for key in targets:
@@ -264,8 +268,8 @@ def test_the_mission_host_process_survives_and_counts_every_bad_payload():
             assert watch_bus.watch("lever").wait_alive(60.0)
             k = watch_bus.keys
         targets = {k.cmd("pause"): Command, k.cmd("speed"): Command, k.intent: LeverIntent}
-        _attack(ep, "default", targets, seed=60)
-        out, err = proc.communicate(timeout=120)
+        with _attacking(ep, "default", targets, seed=60):
+            out, err = proc.communicate(timeout=120)  # the run's end: its summary counts
     finally:
         if proc.poll() is None:
             proc.kill()

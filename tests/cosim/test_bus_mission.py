@@ -3,6 +3,7 @@ bus, records exactly what the in-process run records; the real-time run reports 
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 
 import pytest
@@ -119,20 +120,23 @@ def test_mission_host_counts_every_bad_payload_on_its_subscriptions():
 
     EXAMPLE_CMD = Command(name="fail", value="ice")
     keys: dict[str, str] = {}
+    attackers = contextlib.ExitStack()
 
     def on_start(info: dict) -> None:
-        with open_bus(BusConfig(run=info["run"], connect=(info["bus_endpoint"],))) as atk:
-            keys["cmd"], keys["intent"] = atk.keys.cmd("fail"), atk.keys.intent
-            for key, kind in ((keys["cmd"], Command), (keys["intent"], LeverIntent)):
-                pub = atk.publisher(key, kind, reliable=True)
-                assert pub.wait_matching(30.0)
-                for p in bad_payloads(kind, N, 5, example=EXAMPLE_CMD if kind is Command else None):
-                    pub.put_raw(p)
-            import time
+        # the attacker stays connected until the run has ended (closing it at once could drop
+        # what is still queued): the summary then counts whatever reached the host
+        atk = attackers.enter_context(
+            open_bus(BusConfig(run=info["run"], connect=(info["bus_endpoint"],)))
+        )
+        keys["cmd"], keys["intent"] = atk.keys.cmd("fail"), atk.keys.intent
+        for key, kind in ((keys["cmd"], Command), (keys["intent"], LeverIntent)):
+            pub = atk.publisher(key, kind, reliable=True)
+            assert pub.wait_matching(30.0)
+            for p in bad_payloads(kind, N, 5, example=EXAMPLE_CMD if kind is Command else None):
+                pub.put_raw(p)
 
-            time.sleep(1.0)  # closing at once could drop what is queued
-
-    r = mission.run_mission("short", mode="lockstep", max_time_s=2.0, on_start=on_start)
+    with attackers:
+        r = mission.run_mission("short", mode="lockstep", max_time_s=2.0, on_start=on_start)
     per_key = r.summary["bus"]["messages"]["keys"]
     assert per_key[keys["cmd"]]["rejected"] == N
     assert per_key[keys["intent"]]["rejected"] == N

@@ -55,7 +55,7 @@ def interrupted_then_resumed(small):
         while time.monotonic() < deadline and proc.poll() is None:
             if len(list((out / "trials").glob("*.json"))) >= 1:
                 break
-            time.sleep(0.05)
+            time.sleep(0.05)  # polling interval: until the first trial's file is written
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)
     finally:

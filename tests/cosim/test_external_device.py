@@ -8,6 +8,7 @@ scenes must reach it, and its lever position must become the power demand (lever
 from __future__ import annotations
 
 import json
+import socket
 import subprocess
 import sys
 import time
@@ -20,11 +21,17 @@ from cosim.messages import LeverIntent, PowertrainState
 from cosim.recording import read_recording
 from lever.mapping import PowerLeverMap
 from tests.conftest import free_port
+from tests.cosim.busutil import wait_for
 
 ROOT = Path(__file__).resolve().parents[2]
 DEVICE = ROOT / "docs" / "examples" / "minimal_lever_device.py"
 
 pytestmark = [pytest.mark.bus, pytest.mark.slow]
+
+
+def _listening(port: int) -> bool:
+    with socket.socket() as s:
+        return s.connect_ex(("127.0.0.1", port)) == 0
 
 
 def test_minimal_device_flies_the_external_scenario(tmp_path):
@@ -38,7 +45,8 @@ def test_minimal_device_flies_the_external_scenario(tmp_path):
     )  # fmt: skip
     device = None
     try:
-        time.sleep(2.0)
+        # the device connects once the host listens (its Zenoh endpoint accepts connections)
+        assert wait_for(lambda: _listening(port), 60.0), "the host never listened"
         device = subprocess.Popen(
             [sys.executable, str(DEVICE), "--connect", endpoint, "--duration", "40"],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
@@ -49,7 +57,7 @@ def test_minimal_device_flies_the_external_scenario(tmp_path):
             pub = bus.publisher(bus.keys.intent, LeverIntent)
             while host.poll() is None:
                 pub.put(LeverIntent(position_m=target_m, source="test"))
-                time.sleep(0.05)
+                time.sleep(0.05)  # pacing: the hand's position at 20 Hz
         out, err = host.communicate(timeout=60)
     finally:
         for p in (host, device):

@@ -75,12 +75,14 @@ def test_run_control_and_virtual_lever_from_the_bus():
                 fail = bus.publisher(k.cmd("fail"), Command, reliable=True)
                 cues = bus.publisher(k.cmd("cues"), Command, reliable=True)
                 intent = bus.publisher(k.intent, LeverIntent)
-                time.sleep(1.0)
+                # the host's subscriptions reached this session: nothing put is lost
+                assert fail.wait_matching(30.0) and cues.wait_matching(30.0)
+                assert intent.wait_matching(30.0)
                 fail.put(Command(name="fail", value="ice"))
                 cues.put(Command(name="cues", value="off"))
                 for _ in range(20):
                     intent.put(LeverIntent(position_m=0.05, source="web"))
-                    time.sleep(0.05)
+                    time.sleep(0.05)  # pacing: a hand on the web lever for a second
                 done.wait(20)
 
         threading.Thread(target=go, daemon=True).start()
@@ -111,15 +113,25 @@ def test_lever_killed_mid_run_the_host_flies_on_fail_safe(tmp_path):
     import signal
     import threading
 
+    from cosim.bus import BusConfig, open_bus
+    from cosim.messages import PowertrainState
+
     killed = {}
 
     def killer(info):
         def go():
             import time
 
-            time.sleep(2.0)
-            os.kill(info["lever_pid"], signal.SIGKILL)
-            killed["t"] = time.monotonic()
+            # mid-run: once the host has published its powertrain at 5 s of simulated time
+            with open_bus(BusConfig(run="e-kill", connect=(info["bus_endpoint"],))) as bus:
+                sub = bus.subscriber(bus.keys.powertrain, PowertrainState, queue_size=256)
+                deadline = time.monotonic() + 60.0
+                while time.monotonic() < deadline:
+                    m = sub.get(1.0)
+                    if m is not None and m.t_s >= 5.0:
+                        os.kill(info["lever_pid"], signal.SIGKILL)
+                        killed["t"] = m.t_s
+                        return
 
         threading.Thread(target=go, daemon=True).start()
 
@@ -157,19 +169,25 @@ def test_reset_and_scenario_choice_from_the_bus_start_over(tmp_path):
     import time
 
     from cosim.bus import BusConfig, open_bus
-    from cosim.messages import Command
+    from cosim.messages import Command, Event
 
     done = threading.Event()
 
     def operator(info):
         def go():
             with open_bus(BusConfig(run="e-reset", connect=(info["bus_endpoint"],))) as bus:
+                events = bus.subscriber(bus.keys.events, Event, queue_size=256)
                 reset = bus.publisher(bus.keys.cmd("reset"), Command, reliable=True)
                 scen = bus.publisher(bus.keys.cmd("scenario"), Command, reliable=True)
-                time.sleep(1.0)
+                assert reset.wait_matching(30.0) and scen.wait_matching(30.0)
                 scen.put(Command(name="scenario", value="nosuch"))  # rejected, run goes on
                 reset.put(Command(name="reset"))
-                time.sleep(1.0)
+                # the scenario choice only once the reset has started the run again
+                deadline = time.monotonic() + 60.0
+                while time.monotonic() < deadline:
+                    e = events.get(1.0)
+                    if e is not None and e.kind == "start" and e.t_s > 0.0:  # not the first
+                        break
                 scen.put(Command(name="scenario", value="default"))
                 done.wait(20)
 

@@ -24,6 +24,7 @@ from cosim.messages import (
     ReturnForce,
 )
 from lever.protocol_device import ProtocolDevice, limit_scene, scene_problems
+from tests.cosim.busutil import wait_for
 
 pytestmark = pytest.mark.bus
 
@@ -225,13 +226,12 @@ def test_serves_info_token_state_and_takes_scenes_and_intents_from_another_sessi
             ):
                 scene_pub.put(RF)
                 intent_pub.put(LeverIntent(position_m=0.05))
-                time.sleep(0.02)
+                time.sleep(0.02)  # pacing: the host's scenes at 50 Hz until the device follows
             assert states[-1].force_ref_N == -5.0
             assert states[-1].position_m == 0.05
             # garbage on the scene key is counted by the device's bus, never raised
             scene_pub.put_raw(b"{garbage")
-            time.sleep(0.1)
-            assert dev_bus.stats.get(dev_bus.keys.scene).rejected >= 1
+            assert wait_for(lambda: dev_bus.stats.get(dev_bus.keys.scene).rejected >= 1, 30.0)
         finally:
             stop.set()
             runner.join(timeout=5)

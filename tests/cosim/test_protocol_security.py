@@ -135,7 +135,7 @@ def try_to_command(bus: Bus, seconds: float = 1.0) -> tuple[bool, int, list[Leve
     end = time.monotonic() + seconds
     while time.monotonic() < end:
         pub.put(HapticScene(return_force=ReturnForce(force_N=5.0)))
-        time.sleep(0.02)
+        time.sleep(0.02)  # pacing: a scene every 20 ms for `seconds`
     return alive, len(infos), states
 
 

@@ -84,7 +84,7 @@ def test_sigterm_during_a_run_leaves_a_complete_readable_recording(tmp_path):
     try:
         deadline = time.monotonic() + 60
         while (not rec.exists() or rec.stat().st_size < 100_000) and time.monotonic() < deadline:
-            time.sleep(0.2)
+            time.sleep(0.2)  # polling interval: until the recording has 100 kB
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=30)
     finally:
@@ -199,7 +199,7 @@ def test_a_signal_in_the_middle_of_writing_never_breaks_a_chunk(tmp_path, sig):
         )
         try:
             assert proc.stdout.readline().strip() == b"ready"
-            time.sleep(rng.uniform(0.05, 0.3))
+            time.sleep(rng.uniform(0.05, 0.3))  # a random moment of the writing (the point)
             proc.send_signal(sig)
             _, err = proc.communicate(timeout=30)
         finally:

@@ -66,7 +66,7 @@ def test_run_starts_the_web_view_and_prints_its_url(tmp_path):
                 with urllib.request.urlopen(url, timeout=2) as r:
                     body = r.read()
             except OSError:
-                time.sleep(0.5)
+                time.sleep(0.5)  # polling interval: until the view's server answers
         assert b"<html" in body.lower() or b"<!doctype" in body.lower()
     finally:
         proc.terminate()

@@ -165,7 +165,7 @@ def test_realtime_cue_logic_drives_an_external_device(host):
         host2.close()  # the host is gone: the neutral scene once, then nothing
         assert wait_for(lambda: node.free_steps > 5, 30.0)
         n_after = len(scenes)
-        time.sleep(0.2)
+        time.sleep(0.2)  # a quiet window: nothing more may come (an absence, not a wait)
         assert len(scenes) == n_after and node.host_lost_count == 1
         last = scenes[-1]
         assert last.friction is None and last.bumps == () and last.return_force is None
