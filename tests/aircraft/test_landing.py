@@ -29,6 +29,7 @@ def landed() -> Aircraft:
 
 @pytest.mark.slow
 def test_lands_on_the_runway_and_stops(landed: Aircraft) -> None:
+    """Slow: its module fixture flies JSBSim from the approach to a stop on the runway."""
     ac = landed
     assert ac.completed and ac.phases_reached[-1] == "landing"
     td = ac.touchdown

@@ -61,6 +61,7 @@ def mission() -> dict:
 
 @pytest.mark.slow
 def test_every_phase_in_order_and_completed(mission: dict) -> None:
+    """Slow: its module fixture flies the whole mission in JSBSim (once for the module's tests)."""
     ac = mission["ac"]
     assert ac.phases_reached == DEFAULT_PLAN.names
     assert ac.completed
@@ -70,6 +71,7 @@ def test_every_phase_in_order_and_completed(mission: dict) -> None:
 @pytest.mark.slow
 def test_never_near_the_stall_nor_steep_bank(mission: dict) -> None:
     # the model's 1-g stall: 36.4 m/s CAS clean, 32.8 with half flap (CL_max 1.50 / 1.85)
+    """Slow: its module fixture flies the whole mission in JSBSim (once for the module's tests)."""
     assert mission["cas_min"] > 32.8 * 1.05
     assert mission["bank_max"] < math.radians(35.0)
     assert mission["agl_min_air"] > 100.0
@@ -77,6 +79,7 @@ def test_never_near_the_stall_nor_steep_bank(mission: dict) -> None:
 
 @pytest.mark.slow
 def test_stays_around_the_airfield(mission: dict) -> None:
+    """Slow: its module fixture flies the whole mission in JSBSim (once for the module's tests)."""
     assert mission["dist_max"] < 25_000.0
     ac = mission["ac"]
     tx, ty = LJMB.points["FINAL32"]
@@ -86,10 +89,12 @@ def test_stays_around_the_airfield(mission: dict) -> None:
 
 @pytest.mark.slow
 def test_descent_regenerates_and_loses_height(mission: dict) -> None:
+    """Slow: its module fixture flies the whole mission in JSBSim (once for the module's tests)."""
     assert mission["descent_h0"] - mission["descent_h1"] > 600.0
     assert mission["regen_J"] > 30e3 * 60.0  # at least a minute at 30 kW
 
 
 @pytest.mark.slow
 def test_no_ground_contact_in_flight(mission: dict) -> None:
+    """Slow: its module fixture flies the whole mission in JSBSim (once for the module's tests)."""
     assert not mission["ac"].crashed

@@ -34,6 +34,7 @@ def _fly(seed: int, lo_W: float, hi_W: float, t_max_s: float) -> dict:
 @pytest.mark.slow
 @pytest.mark.parametrize("seed", [0, 1])
 def test_enough_power_any_profile_flies_safely(seed: int) -> None:
+    """Slow: a whole flight in JSBSim under a random power profile, per seed."""
     r = _fly(seed, 60e3, 200e3, 600.0)
     assert not r["ac"].crashed
     assert r["alpha_max"] < ALPHA_PEAK_RAD
@@ -43,6 +44,7 @@ def test_enough_power_any_profile_flies_safely(seed: int) -> None:
 @pytest.mark.slow
 def test_regenerating_in_the_climb_glides_down_without_stalling() -> None:
     # the pilot regenerates 20-40 kW from the climb on: no way to stay up, but no stall either
+    """Slow: flies JSBSim through a climb and the glide that follows."""
     r = _fly(2, -40e3, -20e3, 600.0)
     assert r["ac"].crashed  # it reaches the ground (a wheel after take-off): flagged
     assert r["alpha_max"] < ALPHA_PEAK_RAD

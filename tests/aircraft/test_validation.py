@@ -31,11 +31,13 @@ def takeoff() -> tuple[float, float]:
 
 @pytest.mark.slow
 def test_ground_roll(takeoff: tuple[float, float]) -> None:
+    """Slow: its module fixture flies a JSBSim take-off (shared with the climb test)."""
     _in_band("ground_roll", takeoff[0])
 
 
 @pytest.mark.slow
 def test_climb_rate_at_takeoff_power(takeoff: tuple[float, float]) -> None:
+    """Slow: its module fixture flies a JSBSim take-off (shared with the ground-roll test)."""
     _in_band("climb_rate", takeoff[1])
     # energy balance: no more than the shaft power can lift (eta_prop <= 0.9, drag ignored)
     assert takeoff[1] < 0.9 * 200e3 / (MASS_KG * G)
@@ -43,11 +45,13 @@ def test_climb_rate_at_takeoff_power(takeoff: tuple[float, float]) -> None:
 
 @pytest.mark.slow
 def test_cruise_speed_at_continuous_power() -> None:
+    """Slow: flies JSBSim until the cruise speed settles."""
     _in_band("cruise_tas", cruise_tas_m_s() / KT_M_S)
 
 
 @pytest.mark.slow
 def test_stall_speed_full_flap() -> None:
+    """Slow: flies JSBSim slower and slower until the stall."""
     v = stall_cas_m_s()
     _in_band("stall_cas", v / KT_M_S)
     # the 1-g stall of the model's own lift table: V_S = sqrt(2 m g / (rho0 S CL_max))

@@ -35,6 +35,7 @@ def _listening(port: int) -> bool:
 
 
 def test_minimal_device_flies_the_external_scenario(tmp_path):
+    """Slow: a real-time host process and the example device process fly 14 simulated seconds."""
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     rec = tmp_path / "external.mcap"

@@ -50,6 +50,7 @@ def default_run(tmp_path_factory):
 
 @pytest.mark.slow
 def test_default_mission_completes_every_phase(default_run):
+    """Slow: its module fixture flies the whole 25 min default mission in process (once for the module's tests)."""
     result, _, _ = default_run
     s = result.summary
     assert list(s) == SUMMARY_KEYS
@@ -60,6 +61,7 @@ def test_default_mission_completes_every_phase(default_run):
 
 @pytest.mark.slow
 def test_default_mission_reaches_every_flow_case_and_cue(default_run):
+    """Slow: its module fixture flies the whole 25 min default mission in process (once for the module's tests)."""
     s = default_run[0].summary
     assert set(s["time_in_flow_case_s"]) == set(FLOW_CASES)
     for case, t in s["time_in_flow_case_s"].items():
@@ -73,6 +75,7 @@ def test_default_mission_reaches_every_flow_case_and_cue(default_run):
 
 @pytest.mark.slow
 def test_default_mission_energy_and_battery(default_run):
+    """Slow: its module fixture flies the whole 25 min default mission in process (once for the module's tests)."""
     s = default_run[0].summary
     assert s["energy_balance_error_norm"] < 1e-3
     assert 0.0 <= s["soc_min"] <= s["soc_end"] <= 1.0
@@ -84,6 +87,7 @@ def test_default_mission_energy_and_battery(default_run):
 
 @pytest.mark.slow
 def test_observer_every_exchange_step(default_run):
+    """Slow: its module fixture flies the whole 25 min default mission in process (once for the module's tests)."""
     result, seen, _ = default_run
     assert seen["dt_ok"]
     assert seen["steps"] == round(result.summary["sim_time_s"] * 100)
@@ -92,6 +96,7 @@ def test_observer_every_exchange_step(default_run):
 
 @pytest.mark.slow
 def test_recording_holds_every_message_type(default_run):
+    """Slow: its module fixture flies the whole 25 min default mission in process (once for the module's tests)."""
     result, seen, rec = default_run
     assert result.summary["recording"] == str(rec)
     counts: dict[str, int] = {}

@@ -25,6 +25,7 @@ def _messages(path):
 
 
 def test_lockstep_short_mission_completes_and_equals_in_process(tmp_path):
+    """Slow: the short mission twice, in lockstep with a lever process and in process."""
     lock = run_mission("short", mode="lockstep", record=tmp_path / "lock.mcap", run_id="e-lock")
     proc = run_mission("short", mode="in-process", record=tmp_path / "inproc.mcap")
     a, b = lock.summary, proc.summary
@@ -48,6 +49,7 @@ def test_lockstep_short_mission_completes_and_equals_in_process(tmp_path):
 
 
 def test_realtime_short_mission_at_a_speed_factor_completes():
+    """Slow: the short mission in real time (at a speed factor) with a lever process."""
     r = run_mission("short", mode="realtime", speed=10.0, run_id="e-rt")
     s = r.summary
     assert s["completed"], s
@@ -155,6 +157,7 @@ def test_lever_killed_mid_run_the_host_flies_on_fail_safe(tmp_path):
 
 
 def test_a_lever_controller_that_cannot_start_is_reported_at_once():
+    """Slow: starts a lever controller process that must fail on its own."""
     from cosim.contracts.errors import UserError
     from cosim.host.scenario import load_scenario
 

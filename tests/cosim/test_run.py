@@ -13,10 +13,11 @@ import pytest
 from cosim.cli import main
 from tests.conftest import free_port
 
-pytestmark = [pytest.mark.bus, pytest.mark.slow]
 
-
+@pytest.mark.bus
+@pytest.mark.slow
 def test_run_realtime_is_the_default_and_prints_json(capsys):
+    """Slow: 20 simulated seconds in real time at 10x, with its lever process."""
     code = main(
         ["run", "short", "--speed", "10", "--no-web", "--no-record", "--json", "--max-time", "20"]
     )
@@ -28,7 +29,10 @@ def test_run_realtime_is_the_default_and_prints_json(capsys):
     assert isinstance(s["bus"]["peer_losses"], int) and s["recording"] is None
 
 
+@pytest.mark.bus
+@pytest.mark.slow
 def test_run_starts_the_web_view_and_prints_its_url(tmp_path):
+    """Slow: a `cosim run` process with its lever process and web view, until the view answers."""
     port = free_port()
     proc = subprocess.Popen(
         [
@@ -101,6 +105,8 @@ def test_unknown_scenario_names_the_built_ins(capsys):
     assert "nosuch" in err and "default" in err and "short" in err
 
 
+@pytest.mark.bus
+@pytest.mark.slow
 def test_the_host_joins_a_router_with_connect_and_lease():
     """`cosim run --connect` (a router, as a lab network would use) and `--lease`: a client
     of the router, never linked to the host directly, sees the run's aircraft states."""

@@ -27,6 +27,7 @@ def test_eq42_limits():
 
 @pytest.mark.slow
 def test_simulation_agrees_with_eq42_and_linear_model():
+    """Slow: simulates the 10 kHz lever loop long enough to fit its response."""
     freqs = np.array([0.5, 2.0, 8.0, 30.0])
     sim = simulated_response(freqs, DEV, CTRL, HAND)["hand"]
     paper = paper_Gf(2j * np.pi * freqs, CTRL, HAND)

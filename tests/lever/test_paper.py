@@ -45,6 +45,7 @@ def test_high_D_rejects_device_friction_at_reversals(human):
 
 @pytest.mark.slow
 def test_cosim_paper_json_and_figures(tmp_path, capsys):
+    """Slow: `cosim paper` runs every figure's simulation and draws the PNGs."""
     assert main(["paper", "--quick", "--json", "--out", str(tmp_path)]) == 0
     out = json.loads(capsys.readouterr().out)
     figs = {p["figure"] for p in out["panels"]}
