@@ -83,15 +83,25 @@ def test_run_starts_the_web_view_and_prints_its_url(tmp_path):
     assert (tmp_path / "r.mcap").stat().st_size > 0
 
 
+BUS = pytest.mark.bus
+
+
 @pytest.mark.parametrize(
     ("args", "what"),
     [
         (["--speed", "0"], "--speed"),
         (["--max-time", "-1"], "--max-time"),
         (["--mode", "in-process", "--record", "/proc/nope/x.mcap", "--max-time", "1"], "recording"),
-        (["--mode", "lockstep", "--no-record", "--connect", "nowhere"], "nowhere"),
-        (["--mode", "lockstep", "--no-record", "--lease", "1"], "lease"),
-        (["--mode", "lockstep", "--no-record", "--config", "/nope.json5"], "/nope.json5"),
+        # the bus modes look for a free loopback port before they read the bus options
+        pytest.param(
+            ["--mode", "lockstep", "--no-record", "--connect", "nowhere"], "nowhere", marks=BUS
+        ),
+        pytest.param(["--mode", "lockstep", "--no-record", "--lease", "1"], "lease", marks=BUS),
+        pytest.param(
+            ["--mode", "lockstep", "--no-record", "--config", "/nope.json5"],
+            "/nope.json5",
+            marks=BUS,
+        ),
     ],
 )
 def test_bad_options_exit_2(capsys, args, what):
