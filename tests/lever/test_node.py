@@ -3,8 +3,6 @@ device, fading on host loss, and `cosim lever`'s bad-input exits."""
 
 from __future__ import annotations
 
-import subprocess
-import sys
 import threading
 import time
 
@@ -36,21 +34,20 @@ def test_params_are_checked():
     ("args", "what"),
     [
         (["--mode", "lockstep", "--device", "external"], "real time only"),
-        (["--hand", "zz"], "unknown hand"),
+        # checked once the lever's session is open (the hand set is the controller spec's)
+        pytest.param(["--hand", "zz"], "unknown hand", marks=pytest.mark.bus),
         (["--listen", "127.0.0.1:80"], "endpoint"),
         (["--duration", "-1"], "--duration"),
     ],
 )
-@pytest.mark.process
-def test_cosim_lever_bad_input_exits_2_without_traceback(args, what):
-    r = subprocess.run(
-        [sys.executable, "-m", "cosim", "lever", "--connect", "tcp/127.0.0.1:9", *args],
-        capture_output=True,
-        text=True,
-        timeout=60,
-    )
-    assert r.returncode == 2, r.stderr
-    assert what in r.stderr and "Traceback" not in r.stderr
+def test_cosim_lever_bad_input_exits_2_without_traceback(args, what, capsys):
+    """In process (cosim.cli.main, what `cosim` runs): a process started only to be refused
+    took over 60 s to start on the loaded machine (scripts/flake-hunt, 2 of 20)."""
+    from cosim.cli import main
+
+    assert main(["lever", "--connect", "tcp/127.0.0.1:9", *args]) == 2
+    err = capsys.readouterr().err
+    assert what in err and "Traceback" not in err
 
 
 class _Running:
