@@ -169,12 +169,13 @@ from cosim.host.recording import Recorder
 rec = Recorder(sys.argv[1], chunk_size=16 * 1024)
 st = LeverState(position_m=0.05, velocity_m_s=0.0, force_meas_N=1.0, force_ref_N=2.0,
                 motor_force_N=3.0)
-print("ready", flush=True)
 i = 0
 try:
     while True:
         rec.write("k/lever/state", i * 0.01, st)
         i += 1
+        if i == 200:  # inside the try, with messages written: the signal may come from now on
+            print("ready", flush=True)
 except KeyboardInterrupt:
     rec.close()
     sys.exit(130)
