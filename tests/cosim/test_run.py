@@ -56,7 +56,9 @@ def test_run_starts_the_web_view_and_prints_its_url(tmp_path):
     )
     try:
         url = None
-        deadline = time.monotonic() + 90
+        # generous: on the loaded 2-core machine the run, its lever process and the view took
+        # over 90 s to come up (issue 14)
+        deadline = time.monotonic() + 300
         while url is None and time.monotonic() < deadline:
             line = proc.stderr.readline()
             if not line:
