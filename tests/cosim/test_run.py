@@ -13,10 +13,11 @@ import pytest
 from cosim.cli import main
 from tests.conftest import free_port
 
-pytestmark = [pytest.mark.bus, pytest.mark.slow]
 
-
+@pytest.mark.bus
+@pytest.mark.slow
 def test_run_realtime_is_the_default_and_prints_json(capsys):
+    """Slow: 20 simulated seconds in real time at 10x, with its lever process."""
     code = main(
         ["run", "short", "--speed", "10", "--no-web", "--no-record", "--json", "--max-time", "20"]
     )
@@ -28,7 +29,10 @@ def test_run_realtime_is_the_default_and_prints_json(capsys):
     assert isinstance(s["bus"]["peer_losses"], int) and s["recording"] is None
 
 
+@pytest.mark.bus
+@pytest.mark.slow
 def test_run_starts_the_web_view_and_prints_its_url(tmp_path):
+    """Slow: a `cosim run` process with its lever process and web view, until the view answers."""
     port = free_port()
     proc = subprocess.Popen(
         [
@@ -52,7 +56,9 @@ def test_run_starts_the_web_view_and_prints_its_url(tmp_path):
     )
     try:
         url = None
-        deadline = time.monotonic() + 90
+        # generous: on the loaded 2-core machine the run, its lever process and the view took
+        # over 90 s to come up (issue 14)
+        deadline = time.monotonic() + 300
         while url is None and time.monotonic() < deadline:
             line = proc.stderr.readline()
             if not line:
@@ -66,7 +72,7 @@ def test_run_starts_the_web_view_and_prints_its_url(tmp_path):
                 with urllib.request.urlopen(url, timeout=2) as r:
                     body = r.read()
             except OSError:
-                time.sleep(0.5)
+                time.sleep(0.5)  # polling interval: until the view's server answers
         assert b"<html" in body.lower() or b"<!doctype" in body.lower()
     finally:
         proc.terminate()
@@ -79,15 +85,25 @@ def test_run_starts_the_web_view_and_prints_its_url(tmp_path):
     assert (tmp_path / "r.mcap").stat().st_size > 0
 
 
+BUS = pytest.mark.bus
+
+
 @pytest.mark.parametrize(
     ("args", "what"),
     [
         (["--speed", "0"], "--speed"),
         (["--max-time", "-1"], "--max-time"),
         (["--mode", "in-process", "--record", "/proc/nope/x.mcap", "--max-time", "1"], "recording"),
-        (["--mode", "lockstep", "--no-record", "--connect", "nowhere"], "nowhere"),
-        (["--mode", "lockstep", "--no-record", "--lease", "1"], "lease"),
-        (["--mode", "lockstep", "--no-record", "--config", "/nope.json5"], "/nope.json5"),
+        # the bus modes look for a free loopback port before they read the bus options
+        pytest.param(
+            ["--mode", "lockstep", "--no-record", "--connect", "nowhere"], "nowhere", marks=BUS
+        ),
+        pytest.param(["--mode", "lockstep", "--no-record", "--lease", "1"], "lease", marks=BUS),
+        pytest.param(
+            ["--mode", "lockstep", "--no-record", "--config", "/nope.json5"],
+            "/nope.json5",
+            marks=BUS,
+        ),
     ],
 )
 def test_bad_options_exit_2(capsys, args, what):
@@ -101,6 +117,8 @@ def test_unknown_scenario_names_the_built_ins(capsys):
     assert "nosuch" in err and "default" in err and "short" in err
 
 
+@pytest.mark.bus
+@pytest.mark.slow
 def test_the_host_joins_a_router_with_connect_and_lease():
     """`cosim run --connect` (a router, as a lab network would use) and `--lease`: a client
     of the router, never linked to the host directly, sees the run's aircraft states."""

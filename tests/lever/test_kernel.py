@@ -87,6 +87,7 @@ print(len(K.run_ticks.stats.cache_hits), len(K.run_ticks.stats.cache_misses))
 """
 
 
+@pytest.mark.process
 @pytest.mark.slow
 def test_cache_follows_the_inlined_modules_without_deleting_files(tmp_path):
     """An edit of patterns.py (which numba's own stamp does not see) compiles afresh; the
