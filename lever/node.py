@@ -10,6 +10,11 @@ The only module of `lever` that talks to the bus. Two loops:
   requests, so the result does not depend on the wall clock.
 - real time: paced by the wall clock at the exchange rate (busy-wait + sleep, `Pacer`); each
   step uses the newest request as a latest value and publishes the scene and the state.
+  The simulated device follows the host's run clock: while the host is there it advances only
+  as far as the host's newest request plus one exchange period (`HostClock`), so when the
+  host pauses (or stalls) the device holds, republishing its state with the same time, and
+  its states carry the host's simulation time (no clock of its own to drift off during a
+  pause). With no host yet, or a lost one, the device runs on the wall clock x speed.
 
 Either way the node publishes lever/scene and lever/state for observers, and holds the
 liveliness token alive/lever (with a simulated device also alive/device and the lever/info
@@ -185,6 +190,13 @@ class LeverNode:
         self.clock = SpeedClock(self.p.speed)
         """Real time: the simulated clock of the device's scene watchdog."""
         self.speed_changes = 0
+        self._device_run_s = 0.0
+        """Real time: simulated seconds the device has advanced (never jumps)."""
+        self.held_steps = 0
+        """Real time: loop steps the device held (the host paused or stalled)."""
+        self.clock_jumps = 0
+        """Real time: times the device's clock was set to the host's (a new run, a long lag)."""
+        self._held_wall_s = -1.0
         self._scene = bus.publisher(k.scene, HapticScene)
         self.host_watch = bus.watch("host", on_change=self._on_host)
         if self.p.device == "sim":
@@ -215,7 +227,11 @@ class LeverNode:
                 from lever.protocol_device import ProtocolDevice, sim_info
 
                 sim = self._device_factory()
-                self.protocol_device = ProtocolDevice(bus, sim, sim_info(sim), clock=self.clock)
+                # the scene watchdog runs on the device's own run time: held while the host
+                # is paused, as the device is
+                self.protocol_device = ProtocolDevice(
+                    bus, sim, sim_info(sim), clock=lambda: self._device_run_s
+                )
         bus.token("lever")
 
     def _new_controller(self) -> LeverController:
@@ -363,7 +379,7 @@ class LeverNode:
                     )
                     self._external_step(req if host_ok else None)
                 if dev is not None:
-                    dev.step()
+                    self._device_step(dev)
                 i += 1
                 if self.priority == "rr" and i % 200 == 0:
                     refresh_other_threads()  # Zenoh's threads for peers that joined since
@@ -371,6 +387,46 @@ class LeverNode:
             restore_priority()
             if dev is not None:
                 dev.close()
+
+    _HOLD_REPUBLISH_S = 0.02
+    """While held, the device's state is published again this often (wall clock): the host's
+    link takes a state older than 0.1 s for a lost lever."""
+    _JUMP_S = 0.25
+    """The device's clock is set to the host's when they differ by more than this (a new run,
+    or a device that could not keep up); smaller differences are stepped out."""
+
+    def _device_step(self, dev: Any) -> None:
+        """Advance the simulated device as far as the host's run clock allows (see `HostClock`
+        in the module docstring), or on the wall clock when there is no host."""
+        dt_dev_s = dev.ticks_per_step / TICK_HZ
+        if not (self.host_seen and self._host_alive.is_set()):
+            dev.step()  # no host yet, or lost: the device's own clock (wall x speed)
+            self._device_run_s += dt_dev_s
+            return
+        self._reqs.latest()
+        req, age = self._reqs.last, self._reqs.age_s()
+        # the host's clock: its newest request run on at the speed, at most one exchange on
+        # (what the host simulates up to before its next request)
+        host_t_s = (
+            0.0 if req is None or age is None else req.t_s + min(age * self.speed, self._dt_s)
+        )
+        target = round(host_t_s * TICK_HZ)
+        if abs(target - dev.tick) > self._JUMP_S * TICK_HZ:
+            dev.tick = target - target % dev.ticks_per_step
+            self.clock_jumps += 1
+        n = 0
+        while dev.tick + dev.ticks_per_step <= target and n < 4:  # catch up a little at a time
+            dev.step()
+            self._device_run_s += dt_dev_s
+            n += 1
+        if n == 0:
+            self.held_steps += 1
+            now = time.monotonic()
+            if now - self._held_wall_s >= self._HOLD_REPUBLISH_S:
+                dev.hold()
+                self._held_wall_s = now
+        else:
+            self._held_wall_s = time.monotonic()
 
     def _external_step(self, req: LeverStep | None) -> None:
         """Cue logic: a scene for the device from the host's newest request and the device's
@@ -386,6 +442,8 @@ class LeverNode:
         self._dev_states.latest()
         dev_state = self._dev_states.last
         if req is None or dev_state is None:
+            if req is None and self.protocol_device is not None and self._host_alive.is_set():
+                return  # the host paused (or stalled): the simulated device holds with it
             if self.host_seen and req is None:
                 if not self._faded:
                     self._scene.put(HapticScene(t_s=self._free_t_s))
@@ -409,6 +467,8 @@ class LeverNode:
             "host_alive": self._host_alive.is_set(),
             "speed": self.speed,
             "speed_changes": self.speed_changes,
+            "held_steps": self.held_steps,
+            "clock_jumps": self.clock_jumps,
             "priority": getattr(self, "priority", ""),
             "bus": self.bus.stats.snapshot(),
             "peak_rss_MiB": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0, 1),

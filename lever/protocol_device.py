@@ -227,6 +227,15 @@ class ProtocolDevice:
             self._token = self.bus.token("device")
         return self.last_state
 
+    def hold(self) -> LeverState:
+        """Publish the device's state again without advancing it: its clock is held (the
+        host's run is paused), so the state keeps its time and the host still sees it fresh."""
+        state = self.device.state(t_s=self.tick / TICK_HZ, seq=0, step=-1)
+        self.last_state = self._state_pub.put(state)
+        if self._token is None:
+            self._token = self.bus.token("device")
+        return self.last_state
+
     def run(
         self, stop: threading.Event | None = None, duration_s: float | None = None
     ) -> dict[str, Any]:

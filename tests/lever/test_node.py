@@ -182,9 +182,35 @@ def test_speed_clock_is_continuous_across_a_change():
     assert clock.speed == 10.0
 
 
+class _Host(threading.Thread):
+    """A host's request stream at the exchange rate (100 Hz of simulated time) at a speed
+    factor; `paused` set: no requests (the host's run clock stands still)."""
+
+    def __init__(self, bus, speed: float = 1.0) -> None:
+        super().__init__(daemon=True)
+        self.pub = bus.publisher(bus.keys.step, LeverStep)
+        self.speed = speed
+        self.paused = threading.Event()
+        self.stop = threading.Event()
+        self.k = 0
+        self.sent: list[tuple[float, float]] = []  # (wall, t_s)
+
+    def run(self) -> None:
+        pace = Pacer(0.01 / self.speed)
+        while not self.stop.is_set():
+            pace.wait()
+            if self.paused.is_set():
+                pace.reset()
+                continue
+            self.pub.put(_req(self.k))
+            self.sent.append((time.monotonic(), self.k / 100))
+            self.k += 1
+
+
 def test_realtime_lever_follows_the_hosts_speed_factor(host):
     """cmd/speed (the web view's speed choice, which the host obeys) paces the lever node as
-    well: its loop period and its device's clock; a value the host would refuse is counted."""
+    well: its loop period and its device, which follows the host's requests (here four times
+    as fast as the wall clock); a value the host would refuse is counted."""
     from cosim.messages import Command
 
     ep, bus = host
@@ -198,13 +224,77 @@ def test_realtime_lever_follows_the_hosts_speed_factor(host):
         cmd.put(Command(name="speed", value="4"))
         assert wait_for(lambda: node.speed == 4.0, 10.0)
         assert node.pacer.period_s == pytest.approx(period1 / 4)
-        ticks0, t0 = node.protocol_device.tick, time.monotonic()
-        time.sleep(0.5)
-        # the device now runs four times as fast as the wall clock (less a stall or two)
-        rate = (node.protocol_device.tick - ticks0) / 10_000 / (time.monotonic() - t0)
-        assert 2.5 < rate <= 4.2, rate
+        h = _Host(bus, speed=4.0)
+        h.start()
+        try:
+            assert wait_for(lambda: h.k > 20, 10.0)
+            ticks0, t0 = node.protocol_device.tick, time.monotonic()
+            time.sleep(0.5)
+            # the device now runs four times as fast as the wall clock (less a stall or two)
+            rate = (node.protocol_device.tick - ticks0) / 10_000 / (time.monotonic() - t0)
+            assert 2.5 < rate <= 4.2, rate
+        finally:
+            h.stop.set()
+            h.join(5)
         for bad in ("fast", "0", "1e9"):
             cmd.put(Command(name="speed", value=bad))
         key = bus.keys.cmd("speed")
         assert wait_for(lambda: node.bus.stats.get(key).rejected == 3, 10.0)
         assert node.speed == 4.0 and node.speed_changes == 1
+
+
+def test_realtime_lever_holds_while_the_host_is_paused(host):
+    """One clock: the simulated device's states carry the host's simulation time. The host
+    pauses for 1.5 s (its token stays, its requests stop): the device's time stands still
+    (states still published, fresh for the host's link, with one time), no neutral scene is
+    sent; after the pause the device's time is again within 20 ms of the host's requests
+    (without the hold it would be 1.5 s ahead, for good)."""
+    ep, bus = host
+    states: list[tuple[float, LeverState]] = []
+    scenes: list[HapticScene] = []
+    bus.subscriber(
+        bus.keys.state, LeverState, callback=lambda m, k: states.append((time.monotonic(), m))
+    )
+    bus.subscriber(bus.keys.scene, HapticScene, callback=lambda m, k: scenes.append(m))
+    bus.token("host")
+    with _Running(ep, NodeParams(mode="realtime", device="sim")) as node:
+        assert bus.watch("lever").wait_alive(LEVER_UP_S)
+        h = _Host(bus)
+        h.start()
+        try:
+            assert wait_for(lambda: h.k > 100, 20.0)
+            h.paused.set()
+            t_pause = time.monotonic()
+            n_before = len(scenes)
+            time.sleep(1.5)
+            during = [s for w, s in states if t_pause + 0.2 < w]
+            t_paused = h.k / 100
+            n_scenes = len(scenes)
+            h.paused.clear()
+            t_resume = time.monotonic()
+            assert wait_for(lambda: h.k > t_paused * 100 + 100, 20.0)
+        finally:
+            h.stop.set()
+            h.join(5)
+        # held: published at >= 20 Hz, all with one time, at most one exchange past the last request
+        assert len(during) >= 20
+        assert {s.t_s for s in during} == {during[0].t_s}
+        assert t_paused - 0.01 <= during[0].t_s <= t_paused + 0.011
+        neutral = [
+            s
+            for s in scenes[n_before:n_scenes]
+            if s.friction is None and not s.bumps and s.return_force is None
+        ]
+        assert scenes[n_before - 1].friction is not None and not neutral
+        assert node.host_lost_count == 0 and node.held_steps > 0
+        # after the pause: the device's time follows the host's requests within 20 ms
+        sent = [(w, t) for w, t in h.sent if w > t_resume + 0.3]
+        after = [(w, s.t_s) for w, s in states if w > t_resume + 0.3]
+        assert sent and after
+        worst = 0.0
+        for w, t_dev in after[::10]:
+            # the host's newest request at that moment
+            t_host = max((t for ws, t in sent if ws <= w), default=None)
+            if t_host is not None:
+                worst = max(worst, abs(t_dev - t_host))
+        assert worst <= 0.02, worst
