@@ -12,6 +12,7 @@ timeline slider, play/pause and a speed. The server binds 127.0.0.1 unless told 
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import threading
@@ -24,7 +25,7 @@ import numpy as np
 import viser
 
 from lever.mapping import PowerLeverMap
-from web import panels, scene
+from web import panels, plots, scene
 from web.view import Snapshot, View
 
 log = logging.getLogger("web.app")
@@ -314,44 +315,47 @@ class WebApp:
                 rp.speed = float(speed.value)
 
     def _build_plots(self) -> None:
-        gui = self.server.gui
-        x = {"x": {"time": False, "auto": True}}
-
-        def series(*names: tuple[str, str]) -> tuple[dict, ...]:
-            return (
-                {"label": "t (s)"},
-                *({"label": n, "stroke": col, "width": 1.5} for n, col in names),
+        gui, v = self.server.gui, self.view
+        gui.add_html(plots.loader_html())
+        self.plots = [
+            plots.PlotStream(gui, spec)
+            for spec in (
+                plots.PlotSpec(
+                    "power",
+                    "Power (kW)",
+                    (("demanded", "#d33"), ("available", "#28a"), ("delivered", "#2a6")),
+                    v.power.params.capacity,
+                    v.power.params.window_s,
+                    digits=(1, 1, 1),
+                ),
+                plots.PlotSpec(
+                    "soc",
+                    "State of charge (%)",
+                    (("SoC", "#e90"),),
+                    v.soc.params.capacity,
+                    v.soc.params.window_s,
+                    aspect=2.6,
+                    digits=(2,),
+                ),
+                plots.PlotSpec(
+                    "lever",
+                    "Lever position (mm)",
+                    (("position", "#333"), ("intent", "#88c")),
+                    v.lever_track.params.capacity,
+                    v.lever_track.params.window_s,
+                    aspect=2.6,
+                    digits=(1, 1),
+                ),
+                plots.PlotSpec(
+                    "force",
+                    "Force (N)",
+                    (("reference", "#28a"), ("measured", "#d33"), ("error", "#999")),
+                    v.force.params.capacity,
+                    v.force.params.window_s,
+                    digits=(1, 1, 1),
+                ),
             )
-
-        empty = np.zeros(0)
-        self.p_power = gui.add_uplot(
-            (empty, empty, empty, empty),
-            series(("demanded kW", "#d33"), ("available kW", "#28a"), ("delivered kW", "#2a6")),
-            title="Power (kW)",
-            scales=x,
-            aspect=2.0,
-        )
-        self.p_soc = gui.add_uplot(
-            (empty, empty),
-            series(("SoC %", "#e90")),
-            title="State of charge (%)",
-            scales=x,
-            aspect=2.4,
-        )
-        self.p_lever = gui.add_uplot(
-            (empty, empty, empty),
-            series(("position mm", "#333"), ("intent mm", "#88c")),
-            title="Lever position (mm)",
-            scales=x,
-            aspect=2.4,
-        )
-        self.p_force = gui.add_uplot(
-            (empty, empty, empty, empty),
-            series(("reference N", "#28a"), ("measured N", "#d33"), ("error N", "#999")),
-            title="Force (N)",
-            scales=x,
-            aspect=2.0,
-        )
+        ]
 
     # ---- per client ----------------------------------------------------------------------------
 
@@ -434,7 +438,9 @@ class WebApp:
 
     def render(self) -> None:
         """Draw one frame from a fresh snapshot (called by the render thread)."""
-        snap = self.view.snapshot()
+        lock = getattr(self.replay, "_lock", None)
+        with lock if lock is not None else contextlib.nullcontext():  # never mid-seek
+            snap = self.view.snapshot()
         self._frame += 1
         now = time.monotonic()
         self.stats.frames += 1
@@ -551,17 +557,5 @@ class WebApp:
             self._trail_tail = None
 
     def _render_plots(self, snap: Snapshot) -> None:
-        def arr(cols: tuple[list[float], ...]) -> tuple[np.ndarray, ...]:
-            return tuple(np.asarray(c, dtype=np.float64) for c in cols)
-
-        def key(cols: tuple[list[float], ...]) -> tuple[int, float]:
-            return (len(cols[0]), cols[0][-1] if cols[0] else math.nan)
-
-        for name, handle, cols in (
-            ("p_power", self.p_power, snap.power),
-            ("p_lever", self.p_lever, snap.lever_track),
-            ("p_force", self.p_force, snap.force),
-            ("p_soc", self.p_soc, snap.soc),
-        ):
-            if self._changed(name, key(cols)):
-                handle.data = arr(cols)
+        for p in self.plots:
+            p.sync(self.view, snap.tracks[p.spec.name])

@@ -6,11 +6,18 @@ and must never hold it up); the renderer takes a `Snapshot` at its own rate (>= 
 draws from that copy. Nothing here imports viser or the bus.
 
 Plots keep a decimated, bounded history (one sample per `Track.dt_s` of simulation time), so
-that sending them to every browser tab stays small however fast the simulation runs.
+that sending them to every browser tab stays small however fast the simulation runs. Every
+sample has an index (`Track.total`): the renderer sends a tab only the samples it has not had.
+
+One clock: the view's time is the host's simulated time (host/* messages only); the lever's
+stream is shown beside it, never mixed into it. The picture is cleared only when a run
+(re)starts: the host's `start` event (a new run, a reset, a scenario choice) or `clear()`
+(a replay seek), never because one stream's time is behind another's.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import threading
 import time
@@ -54,7 +61,7 @@ def topic(key: str) -> str:
 
 @dataclass
 class KeyStats:
-    """Reception statistics of one key, for the bus-health panel."""
+    """Reception statistics of one publisher on one key, for the bus-health panel."""
 
     count: int = 0
     rejected: int = 0
@@ -88,13 +95,20 @@ class TrackParams:
 
 
 class Track:
-    """A decimated, bounded time series of several columns (x = simulation time)."""
+    """A decimated, bounded time series of several columns (x = simulation time).
+
+    Sample `i` (0-based since the last clear) is kept while `i >= total - capacity`; `epoch`
+    is bumped by each clear, so a reader that remembers (epoch, index) gets only what is new.
+    """
 
     def __init__(self, params: TrackParams, columns: tuple[str, ...]) -> None:
         self.params = params
         self.columns = columns
         self.rows: deque[tuple[float, ...]] = deque(maxlen=params.capacity)
         self._next_t_s = -math.inf
+        self.total = 0
+        """Samples added since the last clear (the next sample's index)."""
+        self.epoch = 0
 
     def add(self, t_s: float, *values: float) -> bool:
         """Keep the sample if a `dt_s` has passed since the last one kept; True if kept."""
@@ -102,6 +116,7 @@ class Track:
         if t_s < self._next_t_s - 1e-6 * dt:
             return False
         self.rows.append((t_s, *values))
+        self.total += 1
         # the next sample on the dt grid (not t_s + dt: that drifts later with every sample)
         self._next_t_s = (math.floor(t_s / dt + 1e-6) + 1) * dt
         return True
@@ -109,6 +124,18 @@ class Track:
     def clear(self) -> None:
         self.rows.clear()
         self._next_t_s = -math.inf
+        self.total = 0
+        self.epoch += 1
+
+    def since(self, index: int) -> tuple[int, list[tuple[float, ...]]]:
+        """(first index, rows) of the kept samples with index >= `index`."""
+        first = self.total - len(self.rows)
+        start = max(index, first)
+        n = self.total - start
+        if n <= 0:
+            return self.total, []
+        rows = self.rows
+        return start, [rows[i] for i in range(len(rows) - n, len(rows))]
 
     def arrays(self) -> tuple[list[float], ...]:
         """(t, col1, col2, ...) as lists, oldest first."""
@@ -138,15 +165,23 @@ class Snapshot:
     trail: tuple[TrailPoint, ...]
     trail_epoch: int
     """Bumped whenever the trail was cleared (reset, replay seek): the renderer redraws it."""
-    power: tuple[list[float], ...]
-    soc: tuple[list[float], ...]
-    lever_track: tuple[list[float], ...]
-    force: tuple[list[float], ...]
+    tracks: dict[str, tuple[int, int]]
+    """Plot name -> (epoch, total): what changed since a frame (data from `View.samples`)."""
     stats: dict[str, dict[str, float]]
     peers: dict[str, bool]
     events: tuple[str, ...]
     lever_host_lag_s: float | None
     """Simulation time of the host's powertrain minus that of the lever's state (exchange lag)."""
+    speed: float | None = None
+    """The run's speed factor: the host's last `speed` event, else measured (sim s / wall s)."""
+    scenario: str = ""
+    """The run's scenario, from the host's `start` event ("" until one is seen)."""
+    paused: bool = False
+    summary: dict[str, Any] | None = None
+    """At the mission's end (the host's `completed` / `time_limit` event): its figures."""
+    flow_time_s: dict[str, float] = field(default_factory=dict)
+    cue_time_s: dict[str, float] = field(default_factory=dict)
+    lever_losses: int = 0
 
 
 class View:
@@ -155,9 +190,10 @@ class View:
     def __init__(
         self,
         lever_map: PowerLeverMap | None = None,
-        power: TrackParams = TrackParams(dt_s=0.1, window_s=300.0),
-        soc: TrackParams = TrackParams(dt_s=1.0, window_s=3600.0),
-        lever: TrackParams = TrackParams(dt_s=0.02, window_s=30.0),
+        # ~600 samples a plot: two a pixel of a plot ~300 px wide
+        power: TrackParams = TrackParams(dt_s=0.5, window_s=300.0),
+        soc: TrackParams = TrackParams(dt_s=6.0, window_s=3600.0),
+        lever: TrackParams = TrackParams(dt_s=0.05, window_s=30.0),
         trail_step_m: float = 15.0,
         trail_max: int = 20_000,
     ) -> None:
@@ -178,6 +214,28 @@ class View:
         self.trail_epoch = 0
         self.t_s = 0.0
         self._prev_failures: tuple[str, ...] = ()
+        self.tracks = {
+            "power": self.power,
+            "soc": self.soc,
+            "lever": self.lever_track,
+            "force": self.force,
+        }
+        self.run_epoch = 0
+        """Bumped at each run start (the host's `start` event) and clear()."""
+        self.scenario = ""
+        self._speed_event: float | None = None
+        self._rate: deque[tuple[float, float]] = deque(maxlen=64)
+        """(wall, host sim time) of recent host messages: the measured speed factor."""
+        self.paused = False
+        self.summary: dict[str, Any] | None = None
+        self.flow_time_s: dict[str, float] = {}
+        self.cue_time_s: dict[str, float] = {}
+        self.lever_losses = 0
+        self._pt_prev_t: float | None = None
+        self._soc0: float | None = None
+        self._soc_min: float | None = None
+        self._fuel0: float | None = None
+        self._t0_s: float | None = None
 
     # ---- feeding ---------------------------------------------------------------------------
 
@@ -186,32 +244,81 @@ class View:
         name = topic(key)
         wall = time.monotonic() if wall_s is None else wall_s
         with self._lock:
-            st = self.stats.setdefault(name, KeyStats())
+            # one line a publisher: two publishers on one key (the host's pilot and the web's
+            # virtual lever on lever/intent) have unrelated sequence counters
+            source = getattr(msg, "source", "")
+            st = self.stats.setdefault(f"{name} ({source})" if source else name, KeyStats())
             seq = getattr(msg, "seq", -1)
             if st.last_seq >= 0 and seq > st.last_seq + 1:
                 st.lost += seq - st.last_seq - 1
             st.count += 1
-            st.last_seq = seq
+            st.last_seq = seq  # a lower one: the publisher restarted (not a loss)
             st.last_wall_s = wall
             st.arrivals_wall_s.append(wall)
             t_s = float(getattr(msg, "t_s", self.t_s))
             st.last_t_s = t_s
-            if name in ("host/powertrain", "host/aircraft") and t_s < self.t_s - 1.0:
-                self._clear_locked()  # the run was reset: start the picture afresh
+            if name == "host/events" and getattr(msg, "kind", "") == "start":
+                self._clear_locked()  # a run (re)starts: the picture starts afresh
+                self.run_epoch += 1
+                self.scenario = getattr(msg, "detail", "") or self.scenario
+                self.summary = None
+                self.paused = False
+                self.t_s = t_s
             self.latest[name] = msg
             if name.startswith("cmd/") and isinstance(msg, Command):
                 self._event_locked(t_s, f"command {msg.name} {msg.value}".strip())
                 return
-            if name.startswith("host/") or name.startswith("lever/state"):
-                self.t_s = max(self.t_s, t_s)
+            if name.startswith("host/"):  # the host's clock only: the view's time
+                if t_s >= self.t_s:
+                    self.t_s = t_s
+                if name != "host/events":
+                    self._rate.append((wall, t_s))
             if isinstance(msg, PowertrainState):
                 self._powertrain_locked(msg)
             elif isinstance(msg, AircraftState):
                 self._aircraft_locked(msg)
             elif isinstance(msg, LeverState):
                 self._lever_locked(msg)
+            elif isinstance(msg, HapticScene):
+                pass
             elif name == "host/events":
+                self._host_event_locked(t_s, msg)
                 self._event_locked(t_s, _event_text(msg))
+
+    def _host_event_locked(self, t_s: float, ev: Any) -> None:
+        kind = getattr(ev, "kind", "")
+        if kind == "speed":
+            with contextlib.suppress(ValueError):
+                self._speed_event = float(getattr(ev, "detail", "") or ev.value)
+        elif kind == "pause":
+            self.paused = True
+        elif kind in ("resume", "start", "reset"):
+            self.paused = False
+        elif kind == "lever_lost":
+            self.lever_losses += 1
+        elif kind in ("completed", "time_limit"):
+            self.summary = self._summary_locked(t_s, kind, getattr(ev, "detail", ""))
+
+    def _summary_locked(self, t_s: float, kind: str, detail: str) -> dict[str, Any]:
+        """The mission's figures as this view saw them (flown time, energy, flow cases, cues)."""
+        pt = self.latest.get("host/powertrain")
+        out: dict[str, Any] = {
+            "end": "completed" if kind == "completed" else f"time limit {detail}".strip(),
+            "sim_time_s": t_s - (self._t0_s if self._t0_s is not None else 0.0),
+            "flow_time_s": dict(sorted(self.flow_time_s.items())),
+            "cue_time_s": dict(sorted(self.cue_time_s.items(), key=lambda kv: -kv[1])),
+            "lever_losses": self.lever_losses,
+        }
+        if pt is not None:
+            out["soc_final_pct"] = 100.0 * pt.soc_norm
+            if self._soc_min is not None:
+                out["soc_min_pct"] = 100.0 * self._soc_min
+            if self._fuel0 is not None:
+                out["fuel_used_kg"] = self._fuel0 - pt.fuel_kg
+            out["failures"] = list(pt.failures)
+        if kind == "completed" and detail:
+            out["phases"] = detail
+        return out
 
     def reject(self, key: str, reason: str = "") -> None:
         """Count a payload on `key` that did not decode."""
@@ -252,11 +359,32 @@ class View:
         self.trail = []
         self.trail_epoch += 1
         self.t_s = 0.0
+        self.flow_time_s = {}
+        self.cue_time_s = {}
+        self.lever_losses = 0
+        self._pt_prev_t = None
+        self._soc0 = self._soc_min = self._fuel0 = self._t0_s = None
+        self._rate.clear()
 
     def _event_locked(self, t_s: float, text: str) -> None:
         self.events.appendleft(f"{t_s:8.1f} s  {text}")
 
     def _powertrain_locked(self, pt: PowertrainState) -> None:
+        prev_t = self._pt_prev_t
+        if prev_t is None:
+            self._soc0, self._soc_min, self._fuel0 = pt.soc_norm, pt.soc_norm, pt.fuel_kg
+            self._t0_s = self._t0_s if self._t0_s is not None else pt.t_s
+        elif pt.t_s > prev_t:
+            dt = pt.t_s - prev_t
+            case = pt.flow_case or "none"
+            self.flow_time_s[case] = self.flow_time_s.get(case, 0.0) + dt
+            sc = self.latest.get("lever/scene")
+            if sc is not None:
+                for c in sc.cues:
+                    self.cue_time_s[c] = self.cue_time_s.get(c, 0.0) + dt
+            if self._soc_min is None or pt.soc_norm < self._soc_min:
+                self._soc_min = pt.soc_norm
+        self._pt_prev_t = pt.t_s
         self.power.add(pt.t_s, pt.powerd_W / 1e3, pt.powera_W / 1e3, pt.power_shaft_W / 1e3)
         self.soc.add(pt.t_s, 100.0 * pt.soc_norm)
         prev = self._prev_failures
@@ -293,6 +421,24 @@ class View:
 
     # ---- reading ---------------------------------------------------------------------------
 
+    def samples(
+        self, name: str, epoch: int, index: int
+    ) -> tuple[int, int, list[tuple[float, ...]]]:
+        """(epoch, first index, rows) of plot `name`: the samples from `index` on if `epoch` is
+        still the track's, else all it keeps (it was cleared)."""
+        with self._lock:
+            tr = self.tracks[name]
+            start, rows = tr.since(index if epoch == tr.epoch else 0)
+            return tr.epoch, start, rows
+
+    def _speed_locked(self, now: float) -> float | None:
+        if self._speed_event is not None:
+            return self._speed_event
+        r = self._rate
+        if len(r) >= 8 and r[-1][0] - r[0][0] > 0.5 and now - r[-1][0] < 1.0:
+            return (r[-1][1] - r[0][1]) / (r[-1][0] - r[0][0])
+        return None
+
     def snapshot(self, now_wall_s: float | None = None) -> Snapshot:
         now = time.monotonic() if now_wall_s is None else now_wall_s
         with self._lock:
@@ -318,14 +464,18 @@ class View:
                 intent=self.latest.get("lever/intent"),
                 trail=tuple(self.trail),
                 trail_epoch=self.trail_epoch,
-                power=self.power.arrays(),
-                soc=self.soc.arrays(),
-                lever_track=self.lever_track.arrays(),
-                force=self.force.arrays(),
+                tracks={k: (t.epoch, t.total) for k, t in self.tracks.items()},
                 stats=stats,
                 peers=dict(self.peers),
                 events=tuple(self.events),
                 lever_host_lag_s=lag,
+                speed=self._speed_locked(now),
+                scenario=self.scenario,
+                paused=self.paused,
+                summary=self.summary,
+                flow_time_s=dict(self.flow_time_s),
+                cue_time_s=dict(self.cue_time_s),
+                lever_losses=self.lever_losses,
             )
 
 

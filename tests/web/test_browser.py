@@ -30,7 +30,7 @@ CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 ROOT = Path(__file__).resolve().parents[2]
 SCREENSHOT = ROOT / "docs" / "screenshot.png"
 _PLOTS_DRAWN = """() => {
-  const canvases = [...document.querySelectorAll('.uplot canvas')];
+  const canvases = [...document.querySelectorAll('.fd-plot canvas')];
   if (canvases.length === 0) return false;
   return canvases.every((c) => {
     const g = c.getContext('2d');
@@ -41,7 +41,7 @@ _PLOTS_DRAWN = """() => {
     return ink > 50;
   });
 }"""
-"""True when every uPlot canvas on the page has drawn something (its axes, its lines)."""
+"""True when every plot canvas on the page has drawn something (its axes, its lines)."""
 FLAGS = [
     "--no-sandbox",
     "--disable-gpu",

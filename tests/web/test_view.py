@@ -71,15 +71,62 @@ def test_stats_count_losses_by_sequence_and_rates_by_wall_time():
     assert math.isclose(st["rate_Hz"], 5 / 2.0)
 
 
-def test_time_going_back_clears_plots_and_trail():
+def test_time_going_back_does_not_clear_only_a_run_start_does():
+    """At x10 a host message 1 s of sim time behind (100 ms of wall time) once wiped the plots:
+    skew never clears; the host's `start` event (a reset, a new scenario) does."""
     v = View()
     for i in range(50):
         v.feed("host/powertrain", pt(i * 1.0))
         v.feed("host/aircraft", ac(i * 1.0, 100.0 * i))
     epoch = v.trail_epoch
-    v.feed("host/powertrain", pt(0.0))  # the host was reset
+    v.feed("host/powertrain", pt(30.0))  # late, out of order
+    v.feed("lever/state", lv(1000.0, 0.05))  # another clock: not the view's time
     s = v.snapshot()
-    assert len(s.power[0]) == 1 and s.trail == () and s.trail_epoch > epoch
+    assert s.t_s == 49.0 and s.trail_epoch == epoch and v.power.total == 50
+    v.feed("host/events", Event(t_s=49.5, kind="start", detail="short"))
+    v.feed("host/powertrain", pt(49.6))
+    s = v.snapshot()
+    assert v.power.total == 1 and s.trail == () and s.trail_epoch > epoch
+    assert s.scenario == "short" and math.isclose(s.t_s, 49.6)
+
+
+def test_samples_since_an_index_give_only_the_new_ones():
+    v = View()
+    for i in range(10):
+        v.feed("host/powertrain", pt(i * 1.0))
+    ep, start, rows = v.samples("power", v.power.epoch, 7)
+    assert ep == v.power.epoch and start == 7 and [r[0] for r in rows] == [7.0, 8.0, 9.0]
+    v.clear()
+    v.feed("host/powertrain", pt(20.0))
+    ep2, start, rows = v.samples("power", ep, 7)  # an old epoch: everything kept, from 0
+    assert ep2 != ep and start == 0 and [r[0] for r in rows] == [20.0]
+
+
+def test_two_publishers_on_one_key_are_counted_apart():
+    from cosim.messages import LeverIntent
+
+    v = View()
+    for i in range(5):
+        v.feed("lever/intent", LeverIntent(seq=1000 + i, t_s=i, position_m=0.1, source="pilot"))
+        v.feed("lever/intent", LeverIntent(seq=3 + i, t_s=i, position_m=0.1, source="web"))
+    st = v.snapshot().stats
+    assert st["lever/intent (pilot)"]["lost"] == 0 and st["lever/intent (web)"]["lost"] == 0
+    assert st["lever/intent (web)"]["count"] == 5
+
+
+def test_speed_and_end_summary_come_from_the_hosts_events():
+    v = View()
+    v.feed("host/events", Event(t_s=0.0, kind="start", detail="short"))
+    for i in range(100):
+        v.feed("host/powertrain", pt(i * 0.1, "a" if i < 60 else "d", soc=0.8 - i * 0.001))
+    v.feed("host/events", Event(t_s=5.0, kind="speed", detail="10", value=10.0))
+    v.feed("host/events", Event(t_s=9.9, kind="completed", detail="takeoff,climb"))
+    s = v.snapshot()
+    assert s.speed == 10.0 and s.summary is not None
+    # each interval goes to the state at its end, as the host counts its steps
+    assert math.isclose(s.summary["flow_time_s"]["a"], 5.9, abs_tol=1e-6)
+    assert math.isclose(s.summary["flow_time_s"]["d"], 4.0, abs_tol=1e-6)
+    assert math.isclose(s.summary["soc_min_pct"], 70.1, abs_tol=1e-6)
 
 
 def test_failures_and_events_become_event_lines():
@@ -122,7 +169,8 @@ def test_replay_seek_shows_the_state_at_that_time():
     s = view.snapshot()
     assert s.aircraft.east_m == 200.0 and s.powertrain.flow_case == "a"
     assert math.isclose(s.trail[-1].east_m, 200.0, abs_tol=5.0)
-    assert 9.85 < min(s.power[0]) < 10.0  # the window before t, and the newest message before it
+    t_power = [r[0] for r in view.power.rows]
+    assert 9.85 < min(t_power) < 10.0  # the window before t, and the newest message before it
     p.seek(45.0)
     s2 = view.snapshot()
     assert s2.aircraft.east_m == 450.0 and s2.powertrain.flow_case == "d"
