@@ -109,7 +109,11 @@ class WebApp:
         self._keys: dict[str, Any] = {}
         self.server = viser.ViserServer(host=host, port=port, label=title, verbose=False)
         self.server.gui.configure_theme(
-            control_width="large", show_share_button=False, brand_color=(40, 90, 170)
+            # medium (not large) controls and a 300 px plot panel: at 1280 x 800 the 3D view
+            # keeps at least half the width
+            control_width="medium",
+            show_share_button=False,
+            brand_color=(40, 90, 170),
         )
         self.server.scene.set_up_direction("+z")
         self._build_scene(airfield)
@@ -210,6 +214,8 @@ class WebApp:
             self.h_energy = gui.add_html("")
         with gui.add_folder("Cues, lever, failures"):
             self.h_cues = gui.add_html("")
+        with gui.add_folder("Mission summary", expand_by_default=True):
+            self.h_summary = gui.add_html(panels.summary_html(self.view.snapshot()))
         # plots and bus health in a second panel, docked left
         self.side = gui.add_panel()
         with self.side.add_tab("Plots"):
@@ -218,7 +224,7 @@ class WebApp:
             self.h_bus = gui.add_html("")
             self.h_events = gui.add_html("")
         self.side.dock_left()
-        self.side.set_width(340)
+        self.side.set_width(300)
 
     def _build_controls(self) -> None:
         gui, c = self.server.gui, self.controls
@@ -231,6 +237,7 @@ class WebApp:
                 c.command({"Start": "start", "Pause": "pause", "Reset": "reset"}[run.value], "")
 
             speed = gui.add_dropdown("Speed factor", SPEEDS, initial_value="1")
+            self.speed_dd = speed
 
             @speed.on_update
             def _(event: Any) -> None:
@@ -238,6 +245,7 @@ class WebApp:
                     c.command("speed", speed.value)
 
             scen = gui.add_dropdown("Scenario", c.scenarios, initial_value=c.scenarios[0])
+            self.scenario_dd = scen
 
             @scen.on_update
             def _(event: Any) -> None:
@@ -455,6 +463,8 @@ class WebApp:
             if self._frame % 5 == 0:
                 self._html("bus", self.h_bus, panels.bus_html(snap, self.mode))
                 self._html("events", self.h_events, panels.events_html(snap))
+                self._html("summary", self.h_summary, panels.summary_html(snap))
+                self._show_run_settings(snap)
             self._render_plots(snap)
             if self.mode == "replay":
                 rel = round(self.replay.t_s - self.replay.start_s, 1)
@@ -467,6 +477,24 @@ class WebApp:
         ):
             for client in self.server.get_clients().values():
                 self._follow(client, snap)
+
+    def _show_run_settings(self, snap: Snapshot) -> None:
+        """The dropdowns show the run's real speed and scenario (set from the host's events or
+        the measured rate; a value set here is not a user's choice, so nothing is published)."""
+        dd = getattr(self, "speed_dd", None)
+        if dd is not None and snap.speed is not None and not snap.paused:
+            # the nearest listed factor if within 10 % (a measured rate), else the value itself
+            best = min(SPEEDS, key=lambda v: abs(math.log(float(v) / max(snap.speed, 1e-3))))
+            label = best if abs(float(best) / snap.speed - 1) <= 0.1 else f"{snap.speed:.3g}"
+            if label not in dd.options:
+                dd.options = (*SPEEDS, label)
+            if dd.value != label:
+                dd.value = label
+        sd = getattr(self, "scenario_dd", None)
+        if sd is not None and snap.scenario and sd.value != snap.scenario:
+            if snap.scenario not in sd.options:
+                sd.options = (*sd.options, snap.scenario)
+            sd.value = snap.scenario
 
     def _render_scene(self, snap: Snapshot) -> None:
         ac = snap.aircraft

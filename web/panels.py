@@ -188,7 +188,70 @@ def cues_html(s: Snapshot) -> str:
                 "intent",
             )
         )
+        why = lever_why(s)
+        if why:
+            rows.append(f'<div id="lever-why" style="color:#b50">{html.escape(why)}</div>')
     return f'<div style="{_FONT}">{"".join(rows)}</div>'
+
+
+LEVER_GAP_M = 0.002
+"""The lever and the intent further apart than this (and the lever not moving) = not following."""
+
+
+def lever_why(s: Snapshot) -> str:
+    """Why the lever is not where the hand wants it: the active cues and the force the hand
+    would need (the pattern force the device renders against it, plus the friction's stiction
+    to break it loose); "" when it follows."""
+    lv, it = s.lever, s.intent
+    if lv is None or it is None:
+        return ""
+    gap = it.position_m - lv.position_m
+    if abs(gap) <= LEVER_GAP_M or abs(lv.velocity_m_s) > 0.005:
+        return ""
+    sc = s.scene
+    cues = ", ".join(sc.cues) if sc is not None and sc.cues else "no cue"
+    stiction = sc.friction.stiction_N if sc is not None and sc.friction is not None else 0.0
+    # the device pushes with force_ref_N; moving toward the intent the hand must beat it
+    against = max(-lv.force_ref_N if gap > 0 else lv.force_ref_N, 0.0)
+    need = against + stiction
+    where = "up" if gap > 0 else "down"
+    return (
+        f"the lever holds at {1e3 * lv.position_m:.1f} mm, {1e3 * abs(gap):.1f} mm short of the "
+        f"intent: {cues}; the hand would need more than {need:.1f} N {where} the slot "
+        f"(pattern {against:.1f} N + stiction {stiction:.1f} N)"
+    )
+
+
+def summary_html(s: Snapshot) -> str:
+    """The mission's end: how it ended, time flown, SoC, fuel, time in each flow case, the cues
+    that were active longest and the lever losses (as this view saw them)."""
+    m = s.summary
+    if m is None:
+        return f'<div id="summary" style="{_FONT};color:#888">shown when the mission ends</div>'
+    rows = [
+        _row("end", html.escape(str(m["end"])), "summary-end"),
+        _row("sim time", f"{m['sim_time_s']:.1f} s", "summary-time"),
+    ]
+    if "soc_final_pct" in m:
+        rows.append(
+            _row(
+                "SoC final / min",
+                f"{m['soc_final_pct']:.1f} / {m.get('soc_min_pct', math.nan):.1f} %",
+                "summary-soc",
+            )
+        )
+    if "fuel_used_kg" in m:
+        rows.append(_row("fuel used", f"{m['fuel_used_kg']:.2f} kg", "summary-fuel"))
+    flows = " ".join(f"{c}: {t:.0f} s" for c, t in m["flow_time_s"].items()) or "-"
+    cues = " ".join(f"{c}: {t:.0f} s" for c, t in list(m["cue_time_s"].items())[:6]) or "-"
+    rows += [
+        f'<div>flow cases: <span id="summary-flow">{html.escape(flows)}</span></div>',
+        f'<div>cues: <span id="summary-cues">{html.escape(cues)}</span></div>',
+        _row("lever losses", str(m["lever_losses"]), "summary-losses"),
+    ]
+    if m.get("failures"):
+        rows.append(_row("failures", html.escape(", ".join(m["failures"])), "summary-failures"))
+    return f'<div id="summary" style="{_FONT}">{"".join(rows)}</div>'
 
 
 def bus_html(s: Snapshot, mode: str = "live") -> str:

@@ -178,3 +178,30 @@ def test_replay_seek_shows_the_state_at_that_time():
     p.playing, p.speed = True, 10.0
     p.advance(1.0)  # 10 s of recording
     assert view.snapshot().aircraft.east_m == 550.0
+
+
+def test_the_page_says_why_the_lever_does_not_follow():
+    from cosim.messages import Friction, LeverIntent
+
+    v = View()
+    v.feed("lever/scene", HapticScene(t_s=1.0, friction=Friction(), cues=("power_wall",)))
+    v.feed("lever/intent", LeverIntent(t_s=1.0, position_m=0.075, source="web"))
+    v.feed("lever/state", lv(1.0, 0.0971))  # 22 mm above the intent, not moving
+    why = panels.lever_why(v.snapshot())
+    # force_ref +4 N pushes up; going down the hand must beat it and the 10.2 N stiction
+    assert "power_wall" in why and "14.2 N down" in why and "22.1 mm short" in why
+    v.feed("lever/state", lv(1.1, 0.0755))
+    assert panels.lever_why(v.snapshot()) == ""
+
+
+def test_end_summary_panel_shows_the_figures():
+    v = View()
+    v.feed("host/events", Event(t_s=0.0, kind="start", detail="short"))
+    v.feed("host/powertrain", pt(0.0, soc=0.9))
+    v.feed("host/powertrain", pt(10.0, "c", soc=0.8))
+    v.feed("host/events", Event(t_s=10.0, kind="lever_lost"))
+    assert 'id="summary"' in panels.summary_html(v.snapshot())
+    v.feed("host/events", Event(t_s=10.0, kind="time_limit", detail="10 s"))
+    h = panels.summary_html(v.snapshot())
+    assert "time limit 10 s" in h and "c: 10 s" in h and 'id="summary-losses">1<' in h
+    assert "80.0 / 80.0 %" in h
