@@ -24,6 +24,7 @@ PROVIDERS: dict[str, str] = {
     "cosim.bench_bus": "bus",
     "cosim.bench_mission": "mission",
     "cosim.bench_experiment": "experiment",
+    "web.bench": "web",
 }
 
 

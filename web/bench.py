@@ -1,0 +1,198 @@
+"""Benchmark provider for `cosim bench` (`--only web`): the browser view's cost at x10.
+
+A real-time run of the default mission at x10 (`cosim run --no-web`: host and lever
+controller, their own processes), `cosim web` attached to it, and one headless chromium tab
+(Debian's, through Playwright, 1280 x 800, software WebGL). Over a window after the page has
+shown values and drawn its plots, it measures:
+
+- `web_bytes_per_s_per_tab`: bytes a second the tab's websocket received (every frame viser
+  sent it: scene, panels, plot samples);
+- `web_paint_Hz_x10`: animation frames a second the page ran (requestAnimationFrame
+  callbacks: how often the page could paint);
+- evidence that what it measured happened: `web_update_Hz_x10` (distinct sim-time texts the
+  page showed a second), `web_sim_speed_x10` (simulated seconds the page's clock advanced a
+  wall second: ~10 if the run kept up), `web_plot_draws_Hz_x10` (plot redraws a second),
+  `web_cpu_cores_x10` (CPU of the run, its lever controller and `cosim web`, in cores; not
+  chromium's).
+
+On a machine shared with other work the figures are lower than on an idle one: the caller
+says which it was.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+from typing import Any
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+FLAGS = ["--no-sandbox", "--disable-gpu", "--no-first-run", "--disable-background-networking"]
+_TICKS = os.sysconf("SC_CLK_TCK")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _cosim(*args: str) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "cosim", *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+    )
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(5)
+
+
+def cpu_s(pids: list[int]) -> dict[int, float]:
+    """User + system CPU seconds of these processes and all their descendants (/proc), by pid
+    (a difference is taken over the pids present at both ends)."""
+    children: dict[int, list[int]] = {}
+    stats: dict[int, float] = {}
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        pid, ppid = int(d), int(fields[1])
+        children.setdefault(ppid, []).append(pid)
+        stats[pid] = (int(fields[11]) + int(fields[12])) / _TICKS
+    out: dict[int, float] = {}
+    todo = list(pids)
+    while todo:
+        p = todo.pop()
+        if p in out or p not in stats:
+            continue
+        out[p] = stats[p]
+        todo += children.get(p, [])
+    return out
+
+
+_PROBE = """() => {
+  window._fd = {raf: 0, vals: new Set()};
+  const f = () => {
+    window._fd.raf++;
+    const e = document.getElementById('sim-time');
+    if (e) window._fd.vals.add(e.textContent);
+    requestAnimationFrame(f);
+  };
+  requestAnimationFrame(f);
+}"""
+
+
+def _sim_s(page: Any) -> float | None:
+    txt = page.evaluate("() => document.getElementById('sim-time')?.textContent ?? null")
+    try:
+        return float(txt.split()[0]) if txt else None
+    except ValueError:
+        return None
+
+
+def measure(speed: float = 10.0, window_s: float = 20.0, load_s: float = 120.0) -> dict[str, Any]:
+    """Run, attach, open one tab, wait for values and plots, measure over `window_s`."""
+    from playwright.sync_api import sync_playwright
+
+    if not os.path.exists(CHROMIUM):
+        raise RuntimeError(f"chromium is not installed at {CHROMIUM}")
+    ep = f"tcp/127.0.0.1:{_free_port()}"
+    port = _free_port()
+    tag = f"{speed:g}".replace(".", "_")
+    host = _cosim(
+        "run", "default", "--mode", "realtime", "--speed", f"{speed:g}", "--no-web",
+        "--listen", ep, "--no-record", "--max-time", "3000",
+    )  # fmt: skip
+    web = _cosim("web", "--connect", ep, "--port", str(port))
+    url = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + load_s
+        while True:
+            try:
+                urllib.request.urlopen(url, timeout=1.0).read(10)
+                break
+            except OSError:
+                if time.monotonic() > deadline or web.poll() is not None:
+                    raise RuntimeError("cosim web did not come up") from None
+                time.sleep(0.3)
+        with sync_playwright() as pw, tempfile.TemporaryDirectory() as profile:
+            ctx = pw.chromium.launch_persistent_context(
+                profile,
+                executable_path=CHROMIUM,
+                headless=True,
+                args=FLAGS,
+                viewport={"width": 1280, "height": 800},
+            )
+            page = ctx.new_page()
+            received = [0]
+
+            def on_ws(ws: Any) -> None:
+                ws.on("framereceived", lambda p: received.__setitem__(0, received[0] + len(p)))
+
+            page.on("websocket", on_ws)
+            page.goto(url)
+            while True:  # values and every plot drawn
+                ready = page.evaluate(
+                    "() => !!(window.fdPlots && document.getElementById('soc') && "
+                    "Object.keys(window.fdPlots.plots).length >= 4)"
+                )
+                if ready:
+                    break
+                if time.monotonic() > deadline:
+                    raise RuntimeError(f"the page showed no values and plots in {load_s:g} s")
+                time.sleep(0.5)
+            time.sleep(3.0)
+            page.evaluate(_PROBE)
+            pids = [host.pid, web.pid]
+            b0, c0, s0 = received[0], cpu_s(pids), _sim_s(page)
+            d0 = page.evaluate("() => window.fdPlots.stats.draws")
+            t0 = time.monotonic()
+            time.sleep(window_s)
+            dt = time.monotonic() - t0
+            r = page.evaluate(
+                "() => ({raf: window._fd.raf, vals: window._fd.vals.size, "
+                "draws: window.fdPlots.stats.draws})"
+            )
+            b1, c1, s1 = received[0], cpu_s(pids), _sim_s(page)
+            ctx.close()
+    finally:
+        _stop(web)
+        _stop(host)
+    return {
+        "web_bytes_per_s_per_tab": int((b1 - b0) / dt),
+        f"web_paint_Hz_x{tag}": round(r["raf"] / dt, 1),
+        f"web_update_Hz_x{tag}": round(r["vals"] / dt, 1),
+        f"web_plot_draws_Hz_x{tag}": round((r["draws"] - d0) / dt, 1),
+        f"web_sim_speed_x{tag}": round((s1 - s0) / dt, 2) if s0 is not None and s1 else 0.0,
+        f"web_cpu_cores_x{tag}": round(sum(c1[p] - c0[p] for p in c0 if p in c1) / dt, 2),
+        "web_window_s": round(dt, 1),
+    }
+
+
+def bench(quick: bool) -> dict[str, Any]:
+    return measure(speed=10.0, window_s=10.0 if quick else 30.0)
+
+
+if __name__ == "__main__":  # python -m web.bench [window_s]
+    import json
+
+    print(json.dumps(measure(window_s=float(sys.argv[1]) if len(sys.argv) > 1 else 20.0)))
