@@ -1,0 +1,191 @@
+"""The view in chromium under pause and speed: one clock, plots that never blank, replay seeks.
+
+A real-time run (`cosim run --no-web`, host and lever controller) with `cosim web` attached:
+Pause for 10 s then Start, clicked in the page, at x1: no plot blanks, and in the run's
+recording every lever state is stamped within 20 ms of the host's time (the lever's clock
+used to run on during the pause: +10 s for good). At x10 for 60 s: the plots are never cleared
+and the power plot covers its whole 300 s window. The x1 run's recording replayed: all four
+plots draw, and 20 seeks never blank one.
+"""
+
+from __future__ import annotations
+
+import random
+import time
+
+import pytest
+
+from cosim.recording import read_recording
+from tests.conftest import free_port
+from tests.web.test_browser import (
+    _PLOTS_DRAWN,
+    browser,
+    cosim,
+    seconds,
+    stop,
+    values,
+    wait_for,
+    wait_http,
+)
+
+pytestmark = [pytest.mark.browser, pytest.mark.bus]
+__all__ = ["browser"]
+
+_STORE = """() => Object.fromEntries(Object.entries(window.fdPlots ? window.fdPlots.plots : {})
+  .map(([k, p]) => { const ks = [...p.rows.keys()]; const t = ks.map((i) => p.rows.get(i)[0]);
+    return [k, {epoch: p.epoch, n: p.rows.size, t0: Math.min(...t), t1: Math.max(...t)}]; }))"""
+"""Each plot's samples in the page: its epoch, how many, first and last time."""
+
+
+def _run(endpoint: str, speed: str, *extra: str):
+    return cosim(
+        "run", "default", "--mode", "realtime", "--speed", speed, "--no-web", "--listen",
+        endpoint, "--max-time", "3000", *extra,
+    )  # fmt: skip
+
+
+def _attach(browser, endpoint: str):
+    port = free_port()
+    web = cosim("web", "--connect", endpoint, "--port", str(port))
+    url = f"http://127.0.0.1:{port}"
+    wait_http(url, web)
+    page = browser.new_page()
+    page.goto(url)
+    return web, page
+
+
+def _drawn(page, timeout_s: float = 90.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not page.evaluate(_PLOTS_DRAWN):
+        assert time.monotonic() < deadline, f"plots not drawn: {page.evaluate(_STORE)}"
+        time.sleep(0.5)
+
+
+def _assert_all_plots_kept(store: dict, what: str) -> None:
+    assert set(store) == {"power", "soc", "lever", "force"}, (what, store)
+    for k, st in store.items():
+        assert st["n"] >= 2, (what, k, store)
+
+
+@pytest.fixture(scope="module")
+def paused_run(browser, tmp_path_factory):
+    """The x1 run paused 10 s from the page; yields its recording's path once it is closed."""
+    rec = tmp_path_factory.mktemp("rec") / "paused.mcap"
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    host = _run(endpoint, "1", "--record", str(rec))
+    web = None
+    try:
+        web, page = _attach(browser, endpoint)
+        wait_for(page, lambda v: v["sim-time"] and v["soc"], 90, "the first values")
+        _drawn(page)
+        time.sleep(3.0)
+        page.get_by_role("button", name="Pause").click()
+        t_paused = seconds(wait_for(page, lambda v: v["sim-time"], 10))
+        checks = []
+        t_end = time.monotonic() + 10.0
+        while time.monotonic() < t_end:
+            checks.append((page.evaluate(_PLOTS_DRAWN), page.evaluate(_STORE)))
+            time.sleep(0.5)
+        held = seconds(values(page))
+        page.get_by_role("button", name="Start").click()
+        wait_for(page, lambda v: seconds(v) > held + 3.0, 60, "the run going on")
+        for _ in range(6):
+            checks.append((page.evaluate(_PLOTS_DRAWN), page.evaluate(_STORE)))
+            time.sleep(0.5)
+        bus = page.evaluate("() => document.getElementById('lag')?.textContent ?? null")
+        yield {
+            "rec": rec,
+            "checks": checks,
+            "t_paused": t_paused,
+            "held": held,
+            "lag": bus,
+            "host": host,
+        }
+    finally:
+        if web is not None:
+            stop(web)
+        stop(host)
+
+
+def test_pause_holds_the_clock_and_no_plot_blanks(paused_run):
+    r = paused_run
+    # paused: the view's clock stood still (within a frame or two of the click)
+    assert r["held"] - r["t_paused"] < 1.0, r
+    for drawn, store in r["checks"]:
+        assert drawn, store
+        _assert_all_plots_kept(store, "during or after the pause")
+    epochs = {st["power"]["epoch"] for _, st in r["checks"]}
+    assert len(epochs) == 1  # never cleared
+    if r["lag"] is not None:  # host - lever lag, in the bus-health tab once it was rendered
+        assert abs(float(r["lag"].split()[0])) <= 50, r["lag"]
+
+
+def test_recording_stamps_lever_and_host_within_20_ms_across_the_pause(paused_run):
+    """Each lever state against the host's powertrain written just before it (same step).
+    Typically -15 ms here (the state the host read at its exchange, t - 10 ms, a few ms in
+    transit); a scheduling stall of the shared machine adds a few tens of ms now and then,
+    so: 99 % within 20 ms, none beyond 100 ms (before the fix: +10 s after the pause)."""
+    stop(paused_run["host"])  # closes the recording
+    t_host = None
+    diffs = []
+    for key, t_s, _ in read_recording(paused_run["rec"]):
+        if key.endswith("/host/powertrain"):
+            t_host = t_s
+        elif key.endswith("/lever/state") and t_host is not None:
+            diffs.append(abs(t_s - t_host))
+    assert len(diffs) > 1000 and t_host > paused_run["held"] + 3.0
+    within = sum(d <= 0.020 for d in diffs) / len(diffs)
+    assert within >= 0.99 and max(diffs) < 0.100, (within, max(diffs))
+
+
+def test_x10_run_never_clears_and_the_power_plot_covers_its_window(browser):
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    host = _run(endpoint, "10", "--no-record")
+    web = None
+    try:
+        web, page = _attach(browser, endpoint)
+        wait_for(page, lambda v: v["sim-time"] and v["soc"], 120, "the first values")
+        _drawn(page, 120)
+        t0 = seconds(values(page))
+        stores = []
+        t_end = time.monotonic() + 60.0
+        while time.monotonic() < t_end:
+            stores.append(page.evaluate(_STORE))
+            time.sleep(1.0)
+        t1 = seconds(values(page))
+    finally:
+        if web is not None:
+            stop(web)
+        stop(host)
+    assert t1 - t0 > 300.0, (t0, t1)  # x10 held (loosely: the machine is shared)
+    assert len({s["power"]["epoch"] for s in stores}) == 1  # no clear in 60 s
+    for s in stores:
+        _assert_all_plots_kept(s, "x10")
+    last = stores[-1]["power"]
+    assert last["t1"] - last["t0"] >= 290.0, last  # the whole 300 s window (0.5 s samples)
+
+
+def test_replay_of_a_realtime_recording_draws_every_plot_and_seeks_never_blank(browser, paused_run):
+    stop(paused_run["host"])
+    port = free_port()
+    proc = cosim("replay", str(paused_run["rec"]), "--port", str(port))
+    url = f"http://127.0.0.1:{port}"
+    try:
+        wait_http(url, proc)
+        page = browser.new_page()
+        page.goto(url)
+        wait_for(page, lambda v: v["position"] is not None, 60, "the replay's first frame")
+        _drawn(page)
+        _assert_all_plots_kept(page.evaluate(_STORE), "replay")
+        rng = random.Random(23)
+        track = page.get_by_role("slider").first
+        for i in range(20):
+            box = track.bounding_box()
+            frac = rng.uniform(0.05, 0.95)
+            page.mouse.click(box["x"] + frac * box["width"], box["y"] + box["height"] / 2)
+            for _ in range(4):  # right after the seek and while it settles
+                assert page.evaluate(_PLOTS_DRAWN), (i, page.evaluate(_STORE))
+                _assert_all_plots_kept(page.evaluate(_STORE), f"seek {i}")
+                time.sleep(0.25)
+    finally:
+        stop(proc)
