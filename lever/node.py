@@ -406,9 +406,15 @@ class LeverNode:
         self._reqs.latest()
         req, age = self._reqs.last, self._reqs.age_s()
         # the host's clock: its newest request run on at the speed, at most one exchange on
-        # (what the host simulates up to before its next request)
+        # (what the host simulates up to before its next request), half an exchange ahead:
+        # the request and the state each take a little while in transit, and the state the
+        # host reads at its exchange should be of that time (measured at x1: lever stamps
+        # -15..-20 ms from the host's without the lead)
+        lead = 0.5 * self._dt_s
         host_t_s = (
-            0.0 if req is None or age is None else req.t_s + min(age * self.speed, self._dt_s)
+            0.0
+            if req is None or age is None
+            else req.t_s + min(age * self.speed + lead, self._dt_s + lead)
         )
         target = round(host_t_s * TICK_HZ)
         if abs(target - dev.tick) > self._JUMP_S * TICK_HZ:

@@ -276,10 +276,10 @@ def test_realtime_lever_holds_while_the_host_is_paused(host):
         finally:
             h.stop.set()
             h.join(5)
-        # held: published at >= 20 Hz, all with one time, at most one exchange past the last request
+        # held: published at >= 20 Hz, one time, at most 1.5 exchanges past the last request
         assert len(during) >= 20
         assert {s.t_s for s in during} == {during[0].t_s}
-        assert t_paused - 0.01 <= during[0].t_s <= t_paused + 0.011
+        assert t_paused - 0.01 <= during[0].t_s <= t_paused + 0.016  # + the half-exchange lead
         neutral = [
             s
             for s in scenes[n_before:n_scenes]
