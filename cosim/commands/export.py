@@ -10,8 +10,10 @@ from __future__ import annotations
 import argparse
 import csv
 import sys
+import time
+from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from cosim.errors import UserError
 
@@ -25,6 +27,72 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("log", metavar="LOG", help="the MCAP recording")
     p.add_argument("--csv", required=True, metavar="DIR", help="directory for the CSV files")
     p.set_defaults(func=run)
+
+
+def recording_span_s(path: str | Path) -> tuple[float, float] | None:
+    """(first, last) message time of an MCAP recording from its summary (the footer: read
+    without reading the messages); None when it has none (a truncated recording)."""
+    try:
+        from mcap.reader import make_reader
+
+        with open(path, "rb") as f:
+            summary = make_reader(f).get_summary()
+        st = summary.statistics if summary is not None else None
+        if st is None or st.message_count == 0:
+            return None
+        return st.message_start_time / 1e9, st.message_end_time / 1e9
+    except Exception:  # no summary, or not readable: no fraction, a count instead
+        return None
+
+
+class Progress:
+    """A one-line progress bar on a terminal (stderr), at most 10 updates a second: the
+    fraction of the recording's time read, or a message count when its span is unknown.
+    Nothing when stderr is not a terminal (scripts, tests)."""
+
+    def __init__(
+        self, what: str, span_s: tuple[float, float] | None, stream: IO[str] | None = None
+    ) -> None:
+        self.what = what
+        self.span = span_s
+        self.stream = stream if stream is not None else sys.stderr
+        self.on = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.n = 0
+        self._shown = 0.0
+        self.t0 = time.monotonic()
+
+    def update(self, t_s: float) -> None:
+        self.n += 1
+        if not self.on or self.n % 256:
+            return
+        now = time.monotonic()
+        if now - self._shown < 0.1:
+            return
+        self._shown = now
+        self.stream.write("\r" + self.line(t_s))
+        self.stream.flush()
+
+    def line(self, t_s: float) -> str:
+        el = time.monotonic() - self.t0
+        if self.span is not None and self.span[1] > self.span[0]:
+            frac = min(max((t_s - self.span[0]) / (self.span[1] - self.span[0]), 0.0), 1.0)
+            bar = "#" * int(30 * frac)
+            return f"{self.what} [{bar:<30}] {100 * frac:5.1f} %  {self.n:,} messages  {el:.0f} s"
+        return f"{self.what}: {self.n:,} messages  {el:.0f} s"
+
+    def done(self) -> None:
+        if self.on:
+            self.stream.write("\r" + " " * 78 + "\r")
+            self.stream.flush()
+
+    def wrap(self, records: Iterable[tuple[str, float, Any]]) -> Iterator[tuple[str, float, Any]]:
+        """Pass (key, t_s, msg) records through, updating the bar."""
+        try:
+            for rec in records:
+                self.update(rec[1])
+                yield rec
+        finally:
+            self.done()
 
 
 def flatten(obj: Any, prefix: str = "", out: dict[str, Any] | None = None) -> dict[str, Any]:
@@ -58,7 +126,8 @@ def export_csv(log: str | Path, out_dir: str | Path) -> dict[str, int]:
         raise UserError(f"--csv {out}: cannot create: {exc}") from None
     # group rows by message type (the key's last two parts name it: host/powertrain, ...)
     rows: dict[str, list[dict[str, Any]]] = {}
-    for key, t_s, msg in read_recording(log, decode=False):
+    progress = Progress(f"reading {log.name}", recording_span_s(log))
+    for key, t_s, msg in progress.wrap(read_recording(log, decode=False)):
         name = "_".join(key.split("/")[-2:])
         row = {"key": key, "t_s": t_s}
         flatten(msg, "", row)

@@ -47,7 +47,10 @@ def load_player(path: str, window_s: float = 120.0):  # -> tuple[View, Player]
         raise UserError(f"cannot read recordings: {exc}") from None
     view = View()
     try:
-        player = Player(read_recording(path), view, window_s=window_s)
+        from cosim.commands.export import Progress, recording_span_s
+
+        progress = Progress(f"loading {Path(path).name}", recording_span_s(path))
+        player = Player(progress.wrap(read_recording(path)), view, window_s=window_s)
     except UserError:
         raise
     except Exception as exc:
