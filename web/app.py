@@ -25,7 +25,7 @@ import numpy as np
 import viser
 
 from lever.mapping import PowerLeverMap
-from web import panels, plots, scene
+from web import instruments, panels, plots, scene
 from web.view import Snapshot, View
 
 log = logging.getLogger("web.app")
@@ -207,7 +207,10 @@ class WebApp:
             self._build_replay_gui()  # the timeline first: it is what a replay is for
         elif self.controls is not None:
             self._build_controls()
-        with gui.add_folder("Flight"):
+        with gui.add_folder("Instruments"):
+            self.h_adi = gui.add_html("")
+            self.h_strip = gui.add_html("")
+        with gui.add_folder("Flight", expand_by_default=False):
             self.h_status = gui.add_html(panels.status_html(self.view.snapshot()))
         with gui.add_folder("Power flow"):
             self.h_flow = gui.add_html("")
@@ -220,6 +223,8 @@ class WebApp:
         self.side = gui.add_panel()
         with self.side.add_tab("Plots"):
             self._build_plots()
+        with self.side.add_tab("Map"):
+            self.h_map = gui.add_html("")
         with self.side.add_tab("Bus health"):
             self.h_bus = gui.add_html("")
             self.h_events = gui.add_html("")
@@ -460,6 +465,11 @@ class WebApp:
             self._html("flow", self.h_flow, panels.power_flow_html(snap))
             self._html("energy", self.h_energy, panels.energy_html(snap))
             self._html("cues", self.h_cues, panels.cues_html(snap))
+            if self._frame % 5 == 0:  # the pictures at 5 Hz: ~2-3 kB each, when they change
+                self._html("adi", self.h_adi, instruments.attitude_svg(snap))
+                self._html("strip", self.h_strip, instruments.lever_strip_svg(snap, self.lever_map))
+            if self._frame % 25 == 0:
+                self._html("map", self.h_map, instruments.map_svg(snap))
             if self._frame % 5 == 0:
                 self._html("bus", self.h_bus, panels.bus_html(snap, self.mode))
                 self._html("events", self.h_events, panels.events_html(snap))
