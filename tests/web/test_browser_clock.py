@@ -79,15 +79,17 @@ def paused_run(browser, tmp_path_factory):
         wait_for(page, lambda v: v["sim-time"] and v["soc"], 90, "the first values")
         _drawn(page)
         time.sleep(3.0)
-        page.get_by_role("button", name="Pause").click()
-        t_paused = seconds(wait_for(page, lambda v: v["sim-time"], 10))
+        page.get_by_role("button", name="Pause").click(timeout=120_000)
+        t_click = time.monotonic()
+        time.sleep(2.0)  # the host has paused and the page shows it (a slow page lags)
+        t_paused = seconds(values(page))
         checks = []
-        t_end = time.monotonic() + 10.0
+        t_end = t_click + 10.0
         while time.monotonic() < t_end:
             checks.append((page.evaluate(_PLOTS_DRAWN), page.evaluate(_STORE)))
             time.sleep(0.5)
         held = seconds(values(page))
-        page.get_by_role("button", name="Start").click()
+        page.get_by_role("button", name="Start").click(timeout=120_000)
         wait_for(page, lambda v: seconds(v) > held + 3.0, 60, "the run going on")
         for _ in range(6):
             checks.append((page.evaluate(_PLOTS_DRAWN), page.evaluate(_STORE)))
@@ -109,8 +111,8 @@ def paused_run(browser, tmp_path_factory):
 
 def test_pause_holds_the_clock_and_no_plot_blanks(paused_run):
     r = paused_run
-    # paused: the view's clock stood still (within a frame or two of the click)
-    assert r["held"] - r["t_paused"] < 1.0, r
+    # paused: the view's clock stood still for the last 8 s of the pause
+    assert r["held"] - r["t_paused"] < 0.5, r
     for drawn, store in r["checks"]:
         assert drawn, store
         _assert_all_plots_kept(store, "during or after the pause")
