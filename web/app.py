@@ -210,7 +210,7 @@ class WebApp:
         with gui.add_folder("Instruments"):
             self.h_adi = gui.add_html("")
             self.h_strip = gui.add_html("")
-        with gui.add_folder("Flight", expand_by_default=False):
+        with gui.add_folder("Flight"):
             self.h_status = gui.add_html(panels.status_html(self.view.snapshot()))
         with gui.add_folder("Power flow"):
             self.h_flow = gui.add_html("")
