@@ -142,11 +142,22 @@ def test_recording_stamps_lever_and_host_within_20_ms_across_the_pause(paused_ru
 
 
 def test_x10_run_never_clears_and_the_power_plot_covers_its_window(browser):
+    """The view listens and the page is up first, then the run (x10: the default mission lasts
+    ~150 s of wall time) connects to it, so the 60 s watched are 600 s of flight."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    host = _run(endpoint, "10", "--no-record")
-    web = None
+    port = free_port()
+    web = cosim("web", "--listen", endpoint, "--connect", "tcp/127.0.0.1:9", "--port", str(port))
+    host = None
     try:
-        web, page = _attach(browser, endpoint)
+        url = f"http://127.0.0.1:{port}"
+        wait_http(url, web)
+        page = browser.new_page()
+        page.goto(url)
+        wait_for(page, lambda v: v["phase"] is not None, 120, "the page")
+        host = cosim(
+            "run", "default", "--mode", "realtime", "--speed", "10", "--no-web", "--connect",
+            endpoint, "--no-record", "--max-time", "3000",
+        )  # fmt: skip
         wait_for(page, lambda v: v["sim-time"] and v["soc"], 120, "the first values")
         _drawn(page, 120)
         t0 = seconds(values(page))
@@ -157,9 +168,9 @@ def test_x10_run_never_clears_and_the_power_plot_covers_its_window(browser):
             time.sleep(1.0)
         t1 = seconds(values(page))
     finally:
-        if web is not None:
-            stop(web)
-        stop(host)
+        stop(web)
+        if host is not None:
+            stop(host)
     assert t1 - t0 > 300.0, (t0, t1)  # x10 held (loosely: the machine is shared)
     assert len({s["power"]["epoch"] for s in stores}) == 1  # no clear in 60 s
     for s in stores:
