@@ -25,11 +25,12 @@ from collections import deque
 from dataclasses import dataclass, field
 from typing import Any
 
-from cosim.errors import require
-from cosim.messages import (
+import cosim.contracts.keys as K
+from cosim.contracts.errors import require
+from cosim.contracts.keys import KEY_TYPES, OBSERVED, PEERS, relative
+from cosim.contracts.messages import (
     AircraftState,
     Command,
-    Event,
     HapticScene,
     LeverIntent,
     LeverState,
@@ -37,26 +38,11 @@ from cosim.messages import (
 )
 from lever.mapping import PowerLeverMap
 
-TOPICS: dict[str, type] = {
-    "host/powertrain": PowertrainState,
-    "host/aircraft": AircraftState,
-    "lever/state": LeverState,
-    "lever/scene": HapticScene,
-    "lever/intent": LeverIntent,
-    "host/events": Event,
-}
+TOPICS: dict[str, type] = {k: KEY_TYPES[k] for k in OBSERVED}
 """The keys the view subscribes to (relative to `flightdeck/<run>/`) and their message types."""
 
-PEERS = ("host", "lever", "device", "web")
-"""Liveliness tokens `alive/<peer>` the bus-health panel looks for."""
-
-
-def topic(key: str) -> str:
-    """`flightdeck/<run>/host/aircraft` -> `host/aircraft`; a relative key is returned as is."""
-    parts = key.split("/")
-    if len(parts) >= 3 and parts[0] == "flightdeck":
-        return "/".join(parts[2:])
-    return key
+topic = relative
+"""`flightdeck/<run>/host/aircraft` -> `host/aircraft` (cosim.contracts.keys.relative)."""
 
 
 @dataclass
@@ -257,7 +243,7 @@ class View:
             st.arrivals_wall_s.append(wall)
             t_s = float(getattr(msg, "t_s", self.t_s))
             st.last_t_s = t_s
-            if name == "host/events" and getattr(msg, "kind", "") == "start":
+            if name == K.EVENTS and getattr(msg, "kind", "") == "start":
                 self._clear_locked()  # a run (re)starts: the picture starts afresh
                 self.run_epoch += 1
                 self.scenario = getattr(msg, "detail", "") or self.scenario
@@ -271,7 +257,7 @@ class View:
             if name.startswith("host/"):  # the host's clock only: the view's time
                 if t_s >= self.t_s:
                     self.t_s = t_s
-                if name != "host/events":
+                if name != K.EVENTS:
                     self._rate.append((wall, t_s))
             if isinstance(msg, PowertrainState):
                 self._powertrain_locked(msg)
@@ -281,7 +267,7 @@ class View:
                 self._lever_locked(msg)
             elif isinstance(msg, HapticScene):
                 pass
-            elif name == "host/events":
+            elif name == K.EVENTS:
                 self._host_event_locked(t_s, msg)
                 self._event_locked(t_s, _event_text(msg))
 
@@ -301,7 +287,7 @@ class View:
 
     def _summary_locked(self, t_s: float, kind: str, detail: str) -> dict[str, Any]:
         """The mission's figures as this view saw them (flown time, energy, flow cases, cues)."""
-        pt = self.latest.get("host/powertrain")
+        pt = self.latest.get(K.POWERTRAIN)
         out: dict[str, Any] = {
             "end": "completed" if kind == "completed" else f"time limit {detail}".strip(),
             "sim_time_s": t_s - (self._t0_s if self._t0_s is not None else 0.0),
@@ -378,7 +364,7 @@ class View:
             dt = pt.t_s - prev_t
             case = pt.flow_case or "none"
             self.flow_time_s[case] = self.flow_time_s.get(case, 0.0) + dt
-            sc = self.latest.get("lever/scene")
+            sc = self.latest.get(K.SCENE)
             if sc is not None:
                 for c in sc.cues:
                     self.cue_time_s[c] = self.cue_time_s.get(c, 0.0) + dt
@@ -399,7 +385,7 @@ class View:
             self._prev_failures = now
 
     def _aircraft_locked(self, ac: AircraftState) -> None:
-        pt = self.latest.get("host/powertrain")
+        pt = self.latest.get(K.POWERTRAIN)
         case = pt.flow_case if pt is not None else ""
         p = TrailPoint(ac.east_m, ac.north_m, ac.up_m, case)
         if self.trail:
@@ -413,7 +399,7 @@ class View:
             self.trail_epoch += 1
 
     def _lever_locked(self, lv: LeverState) -> None:
-        intent = self.latest.get("lever/intent")
+        intent = self.latest.get(K.INTENT)
         intent_mm = 1e3 * intent.position_m if intent is not None else math.nan
         if self.lever_track.add(lv.t_s, 1e3 * lv.position_m, intent_mm):
             err = lv.force_ref_N - lv.force_meas_N
@@ -442,8 +428,8 @@ class View:
     def snapshot(self, now_wall_s: float | None = None) -> Snapshot:
         now = time.monotonic() if now_wall_s is None else now_wall_s
         with self._lock:
-            pt = self.latest.get("host/powertrain")
-            lv = self.latest.get("lever/state")
+            pt = self.latest.get(K.POWERTRAIN)
+            lv = self.latest.get(K.STATE)
             lag = pt.t_s - lv.t_s if pt is not None and lv is not None else None
             stats = {
                 k: {
@@ -457,11 +443,11 @@ class View:
             }
             return Snapshot(
                 t_s=self.t_s,
-                aircraft=self.latest.get("host/aircraft"),
+                aircraft=self.latest.get(K.AIRCRAFT),
                 powertrain=pt,
                 lever=lv,
-                scene=self.latest.get("lever/scene"),
-                intent=self.latest.get("lever/intent"),
+                scene=self.latest.get(K.SCENE),
+                intent=self.latest.get(K.INTENT),
                 trail=tuple(self.trail),
                 trail_epoch=self.trail_epoch,
                 tracks={k: (t.epoch, t.total) for k, t in self.tracks.items()},

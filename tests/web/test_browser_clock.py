@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from cosim.recording import read_recording
+from cosim.host.recording import read_recording
 from tests.conftest import free_port
 from tests.web.test_browser import (
     _PLOTS_DRAWN,

@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from cosim.recording import read_recording
+from cosim.host.recording import read_recording
 from web.foxglove import layout
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -5,7 +5,7 @@ are along the slot, the map colours the trail by flow case."""
 import math
 import re
 
-from cosim.messages import Bump, HapticScene, LeverIntent, ReturnForce
+from cosim.contracts.messages import Bump, HapticScene, LeverIntent, ReturnForce
 from lever.mapping import PowerLeverMap
 from tests.web.test_view import ac, lv, pt
 from web import instruments

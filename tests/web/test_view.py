@@ -3,7 +3,14 @@
 import itertools
 import math
 
-from cosim.messages import AircraftState, Command, Event, HapticScene, LeverState, PowertrainState
+from cosim.contracts.messages import (
+    AircraftState,
+    Command,
+    Event,
+    HapticScene,
+    LeverState,
+    PowertrainState,
+)
 from web import panels
 from web.replay import Player
 from web.view import Track, TrackParams, View, topic
@@ -103,7 +110,7 @@ def test_samples_since_an_index_give_only_the_new_ones():
 
 
 def test_two_publishers_on_one_key_are_counted_apart():
-    from cosim.messages import LeverIntent
+    from cosim.contracts.messages import LeverIntent
 
     v = View()
     for i in range(5):
@@ -181,7 +188,7 @@ def test_replay_seek_shows_the_state_at_that_time():
 
 
 def test_the_page_says_why_the_lever_does_not_follow():
-    from cosim.messages import Friction, LeverIntent
+    from cosim.contracts.messages import Friction, LeverIntent
 
     v = View()
     v.feed("lever/scene", HapticScene(t_s=1.0, friction=Friction(), cues=("power_wall",)))

@@ -192,7 +192,7 @@ def bench(quick: bool) -> dict[str, Any]:
     return measure(speed=10.0, window_s=10.0 if quick else 30.0)
 
 
-if __name__ == "__main__":  # python -m web.bench [window_s]
+if __name__ == "__main__":  # python -m cosim.bench.web [window_s]
     import json
 
     print(json.dumps(measure(window_s=float(sys.argv[1]) if len(sys.argv) > 1 else 20.0)))
