@@ -109,7 +109,7 @@ def _sim_s(page: Any) -> float | None:
         return None
 
 
-def measure(speed: float = 10.0, window_s: float = 20.0, load_s: float = 120.0) -> dict[str, Any]:
+def measure(speed: float = 10.0, window_s: float = 20.0, load_s: float = 300.0) -> dict[str, Any]:
     """Run, attach, open one tab, wait for values and plots, measure over `window_s`."""
     from playwright.sync_api import sync_playwright
 
