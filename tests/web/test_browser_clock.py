@@ -54,9 +54,14 @@ def _attach(browser, endpoint: str):
     return web, page
 
 
+def _has_data(store: dict) -> bool:
+    return len(store) == 4 and all(st["n"] >= 2 for st in store.values())
+
+
 def _drawn(page, timeout_s: float = 90.0) -> None:
+    """Every plot has drawn (ink) and holds samples (a plot's frame alone has ink too)."""
     deadline = time.monotonic() + timeout_s
-    while not page.evaluate(_PLOTS_DRAWN):
+    while not (page.evaluate(_PLOTS_DRAWN) and _has_data(page.evaluate(_STORE))):
         assert time.monotonic() < deadline, f"plots not drawn: {page.evaluate(_STORE)}"
         time.sleep(0.5)
 
@@ -158,7 +163,8 @@ def test_x10_run_never_clears_and_the_power_plot_covers_its_window(browser):
             "run", "default", "--mode", "realtime", "--speed", "10", "--no-web", "--connect",
             endpoint, "--no-record", "--max-time", "3000",
         )  # fmt: skip
-        wait_for(page, lambda v: v["sim-time"] and v["soc"], 120, "the first values")
+        # a loaded machine takes minutes to start a run (JSBSim, the lever kernel)
+        wait_for(page, lambda v: v["sim-time"] and v["soc"], 300, "the first values")
         _drawn(page, 120)
         t0 = seconds(values(page))
         stores = []
