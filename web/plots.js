@@ -37,7 +37,8 @@
       if (!r) continue;
       target.set(i++, r.split(",").map((v) => (v === "" ? NaN : +v)));
     }
-    if (p.next && p.next.rows.size >= 2) {
+    // a new epoch replaces the data once it has two samples (or at once if there is none)
+    if (p.next && (p.next.rows.size >= 2 || p.rows.size === 0)) {
       p.epoch = p.next.epoch;
       p.rows = p.next.rows;
       p.next = null;
@@ -139,6 +140,10 @@
         pen = true;
       }
       g.stroke();
+      if (rows.length === 1 && Number.isFinite(rows[0][j + 1])) {
+        g.fillStyle = s.color; // a single sample: a dot, not an invisible line
+        g.fillRect(X(rows[0][0]) - 2, Y(rows[0][j + 1]) - 2, 4, 4);
+      }
     });
     stats.draws++;
   }

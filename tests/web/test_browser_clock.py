@@ -55,7 +55,7 @@ def _attach(browser, endpoint: str):
 
 
 def _has_data(store: dict) -> bool:
-    return len(store) == 4 and all(st["n"] >= 2 for st in store.values())
+    return len(store) == 4 and all(st["n"] >= 1 for st in store.values())
 
 
 def _drawn(page, timeout_s: float = 90.0) -> None:
@@ -69,7 +69,7 @@ def _drawn(page, timeout_s: float = 90.0) -> None:
 def _assert_all_plots_kept(store: dict, what: str) -> None:
     assert set(store) == {"power", "soc", "lever", "force"}, (what, store)
     for k, st in store.items():
-        assert st["n"] >= 2, (what, k, store)
+        assert st["n"] >= 1, (what, k, store)  # a replay's start holds one sample a plot
 
 
 @pytest.fixture(scope="module")
