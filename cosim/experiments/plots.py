@@ -10,7 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from cosim.experiments.definition import METRICS, PLOT_METRICS, Experiment, condition_label
-from cosim.experiments.stats import describe, finite_floats, level_name, same_level
+from cosim.experiments.inference import describe
+from cosim.experiments.stats import finite_floats, level_name, same_level
 
 # --- plots ---------------------------------------------------------------------------------
 
@@ -77,7 +78,7 @@ def _panel(ax: Any, exp: Experiment, rows: Sequence[Mapping[str, Any]], metric: 
 
 
 def plot_overview(exp: Experiment, rows: Sequence[Mapping[str, Any]], path: Path) -> Path:
-    """The report's figure: the key metrics per condition, mean with 95 % CI and every trial."""
+    """The report's figure: the key metrics per condition, mean with its 95 % bootstrap interval and every trial."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -90,7 +91,7 @@ def plot_overview(exp: Experiment, rows: Sequence[Mapping[str, Any]], path: Path
     n = len(rows)
     fig.suptitle(
         f"{exp.name}: {len(exp.conditions())} conditions, {n} trials "
-        "(large marker: mean with its 95 % CI, small dots: the trials)",
+        "(large marker: mean with its 95 % bootstrap interval, small dots: the trials)",
         fontsize=11,
     )
     fig.tight_layout()

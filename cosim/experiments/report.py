@@ -9,10 +9,12 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from cosim.experiments.definition import METRICS, PLOT_METRICS, Experiment, condition_label
+from cosim.experiments import analysis
+from cosim.experiments.definition import METRICS, Experiment, condition_label
+from cosim.experiments.inference import describe
 from cosim.experiments.plots import plot_metrics, plot_overview
 from cosim.experiments.results import atomic_write, write_results
-from cosim.experiments.stats import effects, level_name, summarize
+from cosim.experiments.stats import level_name
 
 
 def _fmt(v: Any, digits: int = 3) -> str:
@@ -32,14 +34,17 @@ def report_markdown(
     rows: Sequence[Mapping[str, Any]],
     total: int,
     summary: Sequence[Mapping[str, Any]],
-    eff: Sequence[Mapping[str, Any]],
+    sections: Sequence[str],
     figure: str | None,
 ) -> str:
     conds = exp.conditions()
     n_ok = len(rows)
-    signals = sorted({str(r.get("response_signal", "intent")) for r in rows}) or ["intent"]
+    signals = sorted({str(r.get("response_signal", "percept")) for r in rows}) or ["percept"]
     signal = " or ".join(
-        "pilot's intended position" if x == "intent" else "lever position" for x in signals
+        "a decision on a percept of the cue (model pilot)"
+        if x == "percept"
+        else "the lever position 2 mm aft of its peak (a person: no percept log)"
+        for x in signals
     )
     lines = [
         f"# Experiment report: {exp.name}",
@@ -51,10 +56,9 @@ def report_markdown(
         + "; ".join(
             f"{k} = {', '.join(level_name(v) for v in vs)}" for k, vs in exp.factors.items()
         ),
-        f"- conditions: {len(conds)}; repetitions: {exp.repetitions}; trials: {n_ok} of {total} completed",
+        f"- conditions: {len(conds)}; repetitions: {exp.repetitions}; trials: {n_ok} of {total} run",
         f"- seed: {exp.seed}; order: {exp.order}; scenario: {exp.scenario if isinstance(exp.scenario, str) else 'inline table'}",
-        f"- response window {exp.metrics.response_window_s:g} s; response = the {signal} "
-        f"{exp.metrics.response_drop_m * 1e3:g} mm aft of its peak since the cue's onset",
+        f"- response window {exp.metrics.response_window_s:g} s; a response is {signal}",
         "",
     ]
     if figure:
@@ -66,52 +70,36 @@ def report_markdown(
         counts[int(r["condition_index"])] = counts.get(int(r["condition_index"]), 0) + 1
     for ci, c in enumerate(conds):
         lines.append(f"| {ci} | {condition_label(c)} | {counts.get(ci, 0)} |")
+    lines += ["", *sections]
     lines += [
+        "## Means and 95 % intervals",
         "",
-        "## Means and 95 % confidence intervals",
-        "",
-        "Mean [95 % CI of the mean, Student t] over the condition's trials.",
+        "Mean [95 % percentile-bootstrap interval of the mean] (n trials) per condition.",
         "",
     ]
     labels = [condition_label(c) for c in conds]
     lines.append("| metric | " + " | ".join(labels) + " |")
     lines.append("|---" * (len(labels) + 1) + "|")
     by = {(s["condition"], s["metric"]): s for s in summary}
-    for m in METRICS:
+    for m in _metric_names(exp):
         cells = []
         for lab in labels:
             s = by[(lab, m)]
             if s["n"] == 0:
-                cells.append("-")
+                cells.append("- (0)")
             elif math.isfinite(s["ci_lo"]):
-                cells.append(f"{_fmt(s['mean'])} [{_fmt(s['ci_lo'])}, {_fmt(s['ci_hi'])}]")
+                cells.append(
+                    f"{_fmt(s['mean'])} [{_fmt(s['ci_lo'])}, {_fmt(s['ci_hi'])}] ({s['n']})"
+                )
             else:
-                cells.append(_fmt(s["mean"]))
+                cells.append(f"{_fmt(s['mean'])} ({s['n']})")
         lines.append(f"| {m} | " + " | ".join(cells) + " |")
-    if eff:
-        lines += [
-            "",
-            f"## Effect sizes: {eff[0]['contrast']}",
-            "",
-            "Difference of means (first level minus second), Cohen's d with the pooled SD, "
-            "Hedges' g (d times 1 - 3/(4(n_a + n_b) - 9)) and Welch's t-test p, for the key "
-            "metrics; `effects.csv` has every metric.",
-            "",
-            "| stratum | metric | n | diff | d | g | p |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        for e in eff:
-            if e["metric"] not in PLOT_METRICS or (e["n_a"] == 0 and e["n_b"] == 0):
-                continue
-            lines.append(
-                f"| {e['stratum']} | {e['metric']} | {e['n_a']}+{e['n_b']} | {_fmt(e['diff'])} | "
-                f"{_fmt(e['d'])} | {_fmt(e['g'])} | {_fmt(e['p_welch'])} |"
-            )
     lines += ["", "## Metrics", ""]
     lines += [f"- `{m}`: {d}" for m, d in METRICS.items()]
     lines += [
         "",
-        "One row per trial is in `results.csv`; `summary.csv` and `effects.csv` hold these tables.",
+        "One row per trial is in `results.csv`, one per cue episode in `episodes.csv`; "
+        "`notice.csv`, `comparisons.csv` and `summary.csv` hold these tables.",
         "",
     ]
     return "\n".join(lines)
@@ -172,13 +160,47 @@ def _inline(s: str) -> str:
     return re.sub(r"`([^`]*)`", r"<code>\1</code>", html.escape(s))
 
 
+def _metric_names(exp: Experiment) -> list[str]:
+    return [*METRICS, *exp.measures]
+
+
+def summarize(exp: Experiment, rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
+    """Per condition and metric: n, mean, sd and the bootstrap 95 % interval of the mean."""
+    out = []
+    by_cond: dict[int, list[Mapping[str, Any]]] = {}
+    for r in rows:
+        by_cond.setdefault(int(r["condition_index"]), []).append(r)
+    for ci, cond in enumerate(exp.conditions()):
+        rs = by_cond.get(ci, [])
+        for m in _metric_names(exp):
+            out.append(
+                {
+                    "condition": condition_label(cond),
+                    "metric": m,
+                    **describe([r.get(m) for r in rs]),
+                }
+            )
+    return out
+
+
 def write_report(
-    exp: Experiment, out: Path, rows: Sequence[Mapping[str, Any]], total: int
+    exp: Experiment,
+    out: Path,
+    rows: Sequence[Mapping[str, Any]],
+    total: int,
+    extra: Sequence[str] = (),
 ) -> tuple[Path, Path | None]:
+    """Write the tables (summary, comparisons, notice, episodes), the plots and the report;
+    `extra`: report sections of the studies run with the experiment (ablations, sweep)."""
     summary = summarize(exp, rows)
-    eff = effects(exp, rows)
+    episodes = analysis.episode_rows(list(exp.factors), rows)
+    notice = analysis.notice(exp.factors, episodes)
+    tests = analysis.logrank(exp.factors, exp.contrast, episodes)
+    comps = analysis.comparisons(exp.factors, rows, [*analysis.KEY_METRICS, *exp.measures])
     _write_table(out / "summary.csv", summary)
-    _write_table(out / "effects.csv", eff)
+    _write_table(out / "comparisons.csv", comps)
+    _write_table(out / "notice.csv", notice)
+    _write_table(out / "episodes.csv", episodes)
     fig = None
     if rows:
         try:
@@ -186,7 +208,12 @@ def write_report(
             plot_metrics(exp, rows, out / "plots")
         except ImportError:  # pragma: no cover - matplotlib is a dependency
             fig = None
-    md = report_markdown(exp, rows, total, summary, eff, fig.name if fig else None)
+    sections = [
+        *analysis.notice_markdown(exp.factors, notice, tests, exp.metrics.response_window_s),
+        *analysis.comparisons_markdown(comps, analysis.unit_of(rows)),
+        *extra,
+    ]
+    md = report_markdown(exp, rows, total, summary, sections, fig.name if fig else None)
     path = out / "report.md"
     atomic_write(path, md)
     atomic_write(out / "report.html", _md_to_html(md, f"Experiment {exp.name}"))

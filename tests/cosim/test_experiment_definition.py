@@ -120,12 +120,15 @@ def test_factors_reach_the_trial(monkeypatch):
         seen.update(kw, scenario=scenario)
         raise RuntimeError("stop here")
 
-    monkeypatch.setattr(ex, "run_mission", fake_run_mission)
+    import cosim.experiments.percept_trial as pt
+
+    monkeypatch.setattr(pt, "run_mission", fake_run_mission)
     with pytest.raises(RuntimeError, match="stop here"):
-        ex.run_trial(e, trial)
-    assert seen["cue_params"].return_force_N == 18.0
+        pt.run_trial(e, trial)
+    assert seen["link"].controller.cues.params.return_force_N == 18.0
     assert seen["pilot"].params.decision.margin_W == 1234.0
-    assert seen["pilot"].cues_on is False and seen["mode"] == "in-process"
+    assert seen["scenario"].cues_on is False and seen["mode"] == "in-process"
+    assert not hasattr(seen["pilot"], "cues_on")  # the pilot is not told the condition
 
 
 def test_inline_scenario_table_goes_through_the_strict_loader(tmp_path, monkeypatch):
