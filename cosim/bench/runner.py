@@ -25,6 +25,7 @@ PROVIDERS: dict[str, str] = {
     "cosim.bench.bus": "bus",
     "cosim.bench.mission": "mission",
     "cosim.bench.experiment": "experiment",
+    "cosim.bench.web": "web",
 }
 
 
