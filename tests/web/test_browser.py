@@ -178,7 +178,8 @@ def test_page_loads_and_values_update_in_two_tabs(live):
         wait_for(p, lambda v: v["sim-time"] and v["soc"], 60, "the first values") for p in pages
     ]
     for p, f in zip(pages, first, strict=True):
-        v = wait_for(p, lambda v, f=f: seconds(v) > seconds(f) + 1.0, what="time to advance")
+        p.bring_to_front()  # chromium throttles a background tab's frames (and viser's sends)
+        v = wait_for(p, lambda v, f=f: seconds(v) > seconds(f) + 1.0, 60, "time to advance")
         assert v["phase"] in {"takeoff", "climb", "cruise", "descent", "approach"}
         assert 0.0 < kw(v, "soc") <= 100.0
         assert v["flow-case"] in {"a", "b", "c", "d", "e", "f", "-"}
