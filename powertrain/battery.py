@@ -1,7 +1,10 @@
 """Battery pack: equivalent circuit (OCV(SoC), R0, one RC pair), limits, coulomb counting, heat.
 
-Per cell: v_term = OCV(soc) - v1 - R0 i, dv1/dt = (R1 i - v1) / tau1, dsoc/dt = -i / Q,
-i > 0 discharging. A pack of n_s cells in series and n_p in parallel (strings x cells per
+Per cell: v_term = OCV(soc) - v1 - R0 i, C1 dv1/dt = i - v1 / R1, dsoc/dt = -i / Q,
+i > 0 discharging. R0 and R1 are their 25 degC, 50 % SoC values times a factor
+f = f_soc(soc) exp(E/R (1/T - 1/T_ref)) (a piecewise-linear SoC table and an Arrhenius term,
+both fitted to PyBaMM, see `BatteryParams`), evaluated at the start of each step and held over
+it; C1 is fixed, so the time constant tau1 = R1 C1 follows f. A pack of n_s cells in series and n_p in parallel (strings x cells per
 string) scales voltages by n_s, currents by n_p and resistances by n_s / n_p; the state is
 kept at pack level (v1 of the pack = n_s x the cell's). Every cell of a pack is taken as equal
 (no imbalance).
@@ -21,7 +24,8 @@ energy, and the chemical energy a step books equals the change of the stored ene
 integral), so the energy audit closes to rounding, but for steps that cross a table point.
 
 Limits (`limits(dt)` -> the discharge and charge powers the pack can take this step): the
-current limits, the voltage window (v_term within n_s [v_min, v_max]), the power limits, the
+current ratings (the peak discharge current while its budget (peak - continuous) x peak time
+lasts, the continuous one after; the budget refills below the continuous current), the voltage window (v_term within n_s [v_min, v_max]), the power limits, the
 SoC window (never below `soc_min_norm`, never above 1 within the step) and a thermal derating
 of the currents between `derate_start_K` and `derate_end_K`.
 
@@ -85,25 +89,32 @@ class Battery:
 
     __slots__ = (
         "_a1",
-        "_a1sq",
         "_amb",
+        "_arr",
         "_c1",
+        "_c1_F",
         "_c2",
         "_cool",
-        "_dt",
         "_e",
-        "_g1",
+        "_fsoc",
+        "_fsoc_n",
         "_i_chg",
+        "_i_cont",
         "_i_dis",
         "_inv_mc",
         "_ocv",
         "_p_chg",
         "_p_dis",
+        "_peak_As",
+        "_peak_budget_As",
+        "_r0_ref",
+        "_r1_ref",
         "_r_eff",
         "_r_ocv",
         "_soc_min",
         "_t_d0",
         "_t_d1",
+        "_t_ref",
         "_tab_n",
         "_v_max",
         "_v_min",
@@ -135,12 +146,15 @@ class Battery:
         self.strings = p.strings
         self._ocv = _OCV_TABLE
         self._tab_n = len(_OCV_TABLE) - 1
-        self._dt = -1.0
         self._a1 = 0.0
-        self._a1sq = 0.0
         self._c1 = 0.0
         self._c2 = 0.0
-        self._g1 = 1.0
+        self._fsoc = p.resistance_soc_factor
+        self._fsoc_n = len(p.resistance_soc_factor) - 1
+        self._arr = p.resistance_activation_K
+        self._t_ref = p.resistance_ref_K
+        self._peak_As = 0.0
+        """Charge drawn above the continuous current, not yet recovered (A s)."""
         # parameters read every step, as plain attributes
         self._t_d0 = p.derate_start_K
         self._t_d1 = p.derate_end_K
@@ -168,14 +182,41 @@ class Battery:
         self.n_s = p.cells_series
         self.n_p = p.cells_parallel * self.strings
         self.q_As = p.cell_capacity_Ah * 3600.0 * self.n_p
-        self.r0_ohm = p.cells_series * p.r0_cell_ohm / self.n_p if self.n_p else 0.0
-        self.r1_ohm = p.cells_series * p.r1_cell_ohm / self.n_p if self.n_p else 0.0
+        self._r0_ref = p.cells_series * p.r0_cell_ohm / self.n_p if self.n_p else 0.0
+        self._r1_ref = p.cells_series * p.r1_cell_ohm / self.n_p if self.n_p else 0.0
+        # the RC pair's capacitance is fixed (its energy then only changes through its current)
+        self._c1_F = p.tau1_s / self._r1_ref if self.n_p else 0.0
+        f = self.resistance_factor()
+        self.r0_ohm = self._r0_ref * f
+        self.r1_ohm = self._r1_ref * f
         # one lumped mass: a disconnected string's cells still share the pack's heat
         self._inv_mc = 1.0 / p.thermal_mass_J_K
         self._v_min = p.cells_series * p.v_min_cell_V
         self._v_max = p.cells_series * p.v_max_cell_V
         self._i_dis = p.i_discharge_max_cell_A * self.n_p
+        self._i_cont = p.i_discharge_cont_cell_A * self.n_p
+        self._peak_budget_As = (
+            (p.i_discharge_max_cell_A - p.i_discharge_cont_cell_A)
+            * p.discharge_peak_time_s
+            * self.n_p
+        )
         self._i_chg = p.i_charge_max_cell_A * self.n_p
+
+    def resistance_factor(self) -> float:
+        """R0 and R1 relative to their 25 degC, 50 % SoC values, at the present SoC and temperature."""
+        t = self._fsoc
+        n = self._fsoc_n
+        s = self.soc_norm * n
+        if s <= 0.0:
+            f = t[0]
+        elif s >= n:
+            f = t[n]
+        else:
+            i = int(s)
+            f = t[i] + (t[i + 1] - t[i]) * (s - i)
+        if self._arr:
+            f *= math.exp(self._arr * (1.0 / self.temp_K - 1.0 / self._t_ref))
+        return f
 
     # ------------------------------------------------------------------ strings
     def disconnect_string(self) -> float:
@@ -200,9 +241,8 @@ class Battery:
     def stored_J(self) -> float:
         """Chemical energy above SoC 0 (integral of OCV dQ) plus the RC capacitors' energy."""
         e = cell_energy_V(self.soc_norm) * self.p.cell_capacity_Ah * 3600.0 * self.n_p * self.n_s
-        if self.r1_ohm > 0.0:
-            c1 = self.p.tau1_s / self.r1_ohm
-            e += 0.5 * c1 * self.v1_V * self.v1_V
+        if self.n_p:
+            e += 0.5 * self._c1_F * self.v1_V * self.v1_V
         return e
 
     # ------------------------------------------------------------------ step
@@ -233,19 +273,32 @@ class Battery:
         # the OCV at the step's mid-SoC, OCV_0 - slope i dt / (2 Q): a resistance-like term
         r_ocv = self.n_s * slope * dt_s / (2.0 * self.q_As)
         self._r_ocv = r_ocv
-        if dt_s != self._dt:
-            self._dt = dt_s
-            tau = self.p.tau1_s
-            a = math.exp(-dt_s / tau)
-            self._a1 = a
-            self._a1sq = a * a
-            self._c1 = tau * (1.0 - a)
-            self._c2 = 0.5 * tau * (1.0 - a * a)
-            self._g1 = tau * (1.0 - a) / dt_s
-        g = self._g1
+        # resistances at this step's SoC and temperature (held over the step)
+        t = self._fsoc
+        n = self._fsoc_n
+        s = soc * n
+        if s <= 0.0:
+            f = t[0]
+        elif s >= n:
+            f = t[n]
+        else:
+            i = int(s)
+            f = t[i] + (t[i + 1] - t[i]) * (s - i)
+        if self._arr:
+            f *= math.exp(self._arr * (1.0 / self.temp_K - 1.0 / self._t_ref))
+        r0 = self._r0_ref * f
+        r1 = self._r1_ref * f
+        self.r0_ohm = r0
+        self.r1_ohm = r1
+        tau = r1 * self._c1_F
+        a = math.exp(-dt_s / tau)
+        self._a1 = a
+        self._c1 = c1 = tau * (1.0 - a)
+        self._c2 = 0.5 * tau * (1.0 - a * a)
+        g = c1 / dt_s
         e = ocv_pack - g * self.v1_V
         self._e = e
-        r = self.r0_ohm + self.r1_ohm * (1.0 - g) + r_ocv
+        r = r0 + r1 * (1.0 - g) + r_ocv
         self._r_eff = r
         temp = self.temp_K
         if temp <= self._t_d0:
@@ -254,8 +307,8 @@ class Battery:
             f_t = 0.0
         else:
             f_t = (self._t_d1 - temp) / (self._t_d1 - self._t_d0)
-        # discharge
-        i_max = self._i_dis * f_t
+        # discharge: the peak rating while its budget lasts, else the continuous one
+        i_max = (self._i_dis if self._peak_As < self._peak_budget_As else self._i_cont) * f_t
         i_v = (e - self._v_min) / r
         if i_v < i_max:
             i_max = i_v
@@ -323,4 +376,11 @@ class Battery:
         elif soc > 1.0:
             soc = 1.0
         self.soc_norm = soc
+        # the peak-current budget: charge above the continuous rating, recovered below it
+        ic = self._i_cont
+        if i > ic:
+            self._peak_As += (i - ic) * dt_s
+        elif self._peak_As > 0.0:
+            o = self._peak_As - (ic - i) * dt_s
+            self._peak_As = o if o > 0.0 else 0.0
         self.temp_K += dt_s * (heat - self._cool * (self.temp_K - self._amb)) * self._inv_mc

@@ -34,41 +34,79 @@ def _finite_nonneg(value: float) -> bool:
 class BatteryParams:
     """Pack of `strings` parallel strings, each `cells_series` x `cells_parallel` cells.
 
-    Cell: the LG M50 21700 (5 Ah, NMC811), whose OCV(SoC) curve is Chen et al. (2020), see
-    `powertrain/ocv.py`. Its impedance and current limits here are those of a power-optimised
-    cell of that size (assumption: the M50 itself is an energy cell rated 1.45 C continuous).
-    Pack: 180s x 4p x 2 strings = 1440 cells, 26.1 kWh nominal (3.63 V x 40 Ah x 180),
-    653 V nominal, 450-756 V (assumption: no public HYPSTAIR battery size).
+    Cell: the LG M50 21700 (NMC811 / graphite-SiOx) as PyBaMM's `Chen2020` parameter set
+    describes it (Chen et al. 2020, J. Electrochem. Soc. 167 080534): its OCV(SoC) at the
+    charge-balanced stoichiometry (`powertrain/ocv.py`), its capacity between those limits, and
+    R0 plus one RC pair fitted to PyBaMM DFN pulses of that cell by `scripts/fit_battery_ecm.py`
+    (reference curves: `powertrain/data/pybamm_lgm50_chen2020.json`, written by
+    `scripts/pybamm_reference.py`). The resistances vary with SoC (a table) and temperature
+    (Arrhenius), the RC pair's capacitance is fixed. Currents are the M50's datasheet ratings
+    (LG Chem INR21700 M50 product specification): 7.28 A (1.45 C) continuous discharge, 3.395 A
+    (0.7 C) maximum charge; the datasheet gives no pulse rating, so the peak equals the
+    continuous rating unless overridden.
+    Pack: 180s x 4p x 2 strings = 1440 cells (assumption: no public HYPSTAIR battery size),
+    26.9 kWh nominal (3.63 V x 41.2 Ah x 180), 450-756 V. At the M50's ratings it gives about
+    38 kW continuous and takes about 18 kW of charge: an energy cell; a pack of M50s that gave
+    the ~100 kW take-off assist would need about 4,200 cells (~290 kg).
     """
 
-    cell_capacity_Ah: float = 5.0
-    """LG M50 nominal capacity, 5.0 Ah (LG INR21700-M50 datasheet; Chen et al. 2020)."""
+    cell_capacity_Ah: float = 5.1532
+    """Capacity between SoC 0 and 1: 5.153 Ah, the same in both electrodes at PyBaMM's balanced
+    stoichiometry of Chen2020 (the datasheet's nominal is 5.0 Ah, 4.85 Ah minimum)."""
     cells_series: int = 180
     """Assumption: 180 in series, 653 V nominal, a ~600-700 V drive bus."""
     cells_parallel: int = 4
     """Cells in parallel in each string (assumption)."""
     strings: int = 2
     """Independent strings, each with its own contactor: a lost string leaves the other (assumption)."""
-    r0_cell_ohm: float = 0.010
-    """Series resistance of a power cell of this size (assumption; 21700 power cells measure
-    about 10-15 mOhm DC resistance)."""
-    r1_cell_ohm: float = 0.006
-    """RC-pair resistance (assumption: polarisation of the same order as R0)."""
-    tau1_s: float = 20.0
-    """RC-pair time constant R1*C1 (assumption: typical 10-60 s diffusion time constant)."""
+    r0_cell_ohm: float = 0.02488
+    """Series resistance at 25 degC and 50 % SoC, fitted to PyBaMM DFN 1C pulses of Chen2020
+    (scripts/fit_battery_ecm.py; PyBaMM's own instantaneous resistance there is 23.3 mOhm)."""
+    r1_cell_ohm: float = 0.02293
+    """RC-pair resistance at 25 degC and 50 % SoC (same fit)."""
+    tau1_s: float = 65.2
+    """RC-pair time constant R1 C1 at 25 degC and 50 % SoC (same fit); C1 is fixed, so tau
+    follows R1 with SoC and temperature."""
+    resistance_soc_factor: tuple[float, ...] = (
+        1.337,
+        1.337,
+        1.013,
+        0.990,
+        0.951,
+        1.000,
+        0.996,
+        1.007,
+        1.046,
+        0.965,
+        0.965,
+    )
+    """R0 and R1 relative to their 50 % SoC values at SoC 0, 0.1, ..., 1.0 (same fit, on the
+    pulses at SoC 0.1-0.9; the ends repeat their neighbours)."""
+    resistance_activation_K: float = 1424.0
+    """Arrhenius temperature E_a / R of R0 and R1 (same fit, on PyBaMM pulses at 10, 25 and
+    40 degC: about 11.8 kJ/mol)."""
+    resistance_ref_K: float = 298.15
+    """Temperature of r0_cell_ohm and r1_cell_ohm (25 degC)."""
     v_min_cell_V: float = 2.5
     """Lower cut-off voltage of the LG M50 (datasheet, Chen et al. 2020)."""
     v_max_cell_V: float = 4.2
     """Upper cut-off voltage of the LG M50 (datasheet, Chen et al. 2020)."""
-    i_discharge_max_cell_A: float = 20.0
-    """Peak discharge current per cell, 4 C (assumption: power cell)."""
-    i_charge_max_cell_A: float = 10.0
-    """Charge current per cell, 2 C (assumption)."""
+    i_discharge_cont_cell_A: float = 7.28
+    """Continuous discharge current, 7.28 A = 1.45 C (LG M50 datasheet)."""
+    i_discharge_max_cell_A: float = 7.28
+    """Peak discharge current, allowed for `discharge_peak_time_s` (the datasheet gives none:
+    equal to the continuous rating)."""
+    discharge_peak_time_s: float = 10.0
+    """How long the peak current may be drawn; the budget (peak - continuous) x time refills
+    as the current stays below the continuous rating (irrelevant while peak = continuous)."""
+    i_charge_max_cell_A: float = 3.395
+    """Maximum charge current, 3.395 A = 0.7 C (LG M50 datasheet)."""
     p_discharge_max_W: float = 110e3
     """Pack discharge power limit (assumption: the battery assists the 100 kW generator to
-    reach the 200 kW take-off power, as in the HYPSTAIR take-off tests)."""
+    reach the 200 kW take-off power, as in the HYPSTAIR take-off tests; the cells' current
+    rating binds first)."""
     p_charge_max_W: float = 60e3
-    """Pack charge power limit (assumption)."""
+    """Pack charge power limit (assumption; the cells' charge rating binds first)."""
     soc_min_norm: float = 0.05
     """The battery management cuts discharge here (assumption: 5 % reserve against deep discharge)."""
     soc_low_norm: float = 0.30
@@ -100,8 +138,28 @@ class BatteryParams:
                 v,
                 "an integer >= 1",
             )
-        for name in ("r0_cell_ohm", "r1_cell_ohm", "tau1_s", "cell_mass_kg", "cell_cp_J_kgK"):
+        for name in (
+            "r0_cell_ohm",
+            "r1_cell_ohm",
+            "tau1_s",
+            "cell_mass_kg",
+            "cell_cp_J_kgK",
+            "resistance_ref_K",
+        ):
             require(_finite_pos(getattr(self, name)), name, getattr(self, name), "> 0")
+        f = self.resistance_soc_factor
+        require(
+            isinstance(f, tuple) and len(f) >= 2 and all(_finite_pos(v) for v in f),
+            "resistance_soc_factor",
+            f,
+            "a tuple of at least 2 factors > 0 (a uniform SoC grid from 0 to 1)",
+        )
+        require(
+            _finite_nonneg(self.resistance_activation_K),
+            "resistance_activation_K",
+            self.resistance_activation_K,
+            ">= 0 K",
+        )
         require(_finite_pos(self.v_min_cell_V), "v_min_cell_V", self.v_min_cell_V, "> 0")
         require(
             _finite_pos(self.v_max_cell_V) and self.v_max_cell_V > self.v_min_cell_V,
@@ -110,12 +168,20 @@ class BatteryParams:
             "> v_min_cell_V",
         )
         for name in (
-            "i_discharge_max_cell_A",
+            "i_discharge_cont_cell_A",
             "i_charge_max_cell_A",
             "p_discharge_max_W",
             "p_charge_max_W",
+            "discharge_peak_time_s",
         ):
             require(_finite_pos(getattr(self, name)), name, getattr(self, name), "> 0")
+        require(
+            _finite_pos(self.i_discharge_max_cell_A)
+            and self.i_discharge_max_cell_A >= self.i_discharge_cont_cell_A,
+            "i_discharge_max_cell_A",
+            self.i_discharge_max_cell_A,
+            ">= i_discharge_cont_cell_A",
+        )
         require(0.0 <= self.soc_min_norm < 1.0, "soc_min_norm", self.soc_min_norm, "in [0, 1)")
         require(
             self.soc_min_norm <= self.soc_empty_norm < self.soc_low_norm < 1.0,

@@ -24,10 +24,13 @@ def checked_step(
     soc0 = bat.soc_norm
     v1_0 = bat.v1_V
     n_s = bat.n_s
-    r0 = bat.r0_ohm
-    r1 = bat.r1_ohm
     pt.step(dt_s, powerd_W, tas_m_s, on_ground)
     p = pt.p
+    # the step's resistances (held over it), and tau = R1 C1 with the pack's fixed C1
+    r0 = bat.r0_ohm
+    r1 = bat.r1_ohm
+    bp = p.battery
+    c1 = bp.tau1_s / (bp.cells_series * bp.r1_cell_ohm / bat.n_p)
     shaft = pt.power_shaft_W
     mdc = pt.motor_power_W
     gen = pt.generator_power_W
@@ -39,7 +42,7 @@ def checked_step(
     # the OCV at the step's middle SoC (the step's mean OCV for a held current)
     ocv = n_s * cell_ocv_V(0.5 * (soc0 + bat.soc_norm))
     # the RC voltage's mean over the step, from its exact exponential solution
-    tau = p.battery.tau1_s
+    tau = r1 * c1
     v_inf = r1 * i
     v1_mean = v_inf + (v1_0 - v_inf) * tau * (1.0 - math.exp(-dt_s / tau)) / dt_s
     bat_loss = r0 * i * i + v1_mean * i

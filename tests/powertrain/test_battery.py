@@ -1,6 +1,7 @@
 """Battery pack against analytic solutions: coulomb counting under a constant current, the RC
 pair's step response exp(-t/tau), the terminal voltage, the heating of the lumped thermal mass,
-the stored-energy integral, and the limits (voltage window, current, power, SoC window)."""
+the stored-energy integral, the resistance's SoC table and Arrhenius law, and the limits
+(voltage window, current ratings with the peak budget, power, SoC window)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,11 @@ import pytest
 from powertrain.battery import Battery, cell_energy_V, cell_ocv_V
 from powertrain.ocv import cell_ocv_V as chen_ocv_V
 from powertrain.params import BatteryParams
+
+
+def flat(**kw) -> BatteryParams:
+    """The default pack with resistances independent of SoC and temperature (analytic checks)."""
+    return BatteryParams(resistance_soc_factor=(1.0, 1.0), resistance_activation_K=0.0, **kw)
 
 
 def run_constant_current(bat: Battery, current_A: float, seconds: float, dt_s: float) -> None:
@@ -40,7 +46,7 @@ def test_charging_soc_rises_at_the_analytic_rate():
 
 @pytest.mark.parametrize("dt_s", [1 / 120, 0.5])
 def test_rc_step_response_follows_exp(dt_s):
-    p = BatteryParams()
+    p = flat()
     bat = Battery(p, 0.6)
     current = 60.0
     r1 = p.cells_series * p.r1_cell_ohm / (p.cells_parallel * p.strings)
@@ -64,7 +70,7 @@ def test_rc_step_response_follows_exp(dt_s):
 
 
 def test_rc_relaxes_after_the_current_stops():
-    p = BatteryParams()
+    p = flat()
     bat = Battery(p, 0.6)
     run_constant_current(bat, 60.0, 100.0, 0.01)
     v1_0 = bat.v1_V
@@ -74,7 +80,7 @@ def test_rc_relaxes_after_the_current_stops():
 
 def test_heating_matches_the_integral_of_joule_losses():
     """No cooling: the temperature rise is the analytic integral of R0 i^2 + v1^2 / R1 over m c."""
-    p = BatteryParams(cooling_W_K=0.0)
+    p = flat(cooling_W_K=0.0)
     bat = Battery(p, 0.9)
     current, seconds, tau = 50.0, 120.0, p.tau1_s
     run_constant_current(bat, current, seconds, 0.005)
@@ -133,6 +139,12 @@ def test_current_and_power_limits():
     p = BatteryParams()
     bat = Battery(p, 1.0)
     bat.limits(0.01)
+    i_lim = p.i_discharge_cont_cell_A * p.cells_parallel * p.strings
+    # the M50's continuous rating binds before the pack's power limit
+    assert bat.dis_max_W == pytest.approx(bat.power_for_current_W(i_lim))
+    assert bat.dis_max_W < p.p_discharge_max_W
+    bat = Battery(BatteryParams(i_discharge_cont_cell_A=40.0, i_discharge_max_cell_A=40.0), 1.0)
+    bat.limits(0.01)
     assert bat.dis_max_W == pytest.approx(p.p_discharge_max_W)  # the power limit binds here
     bat = Battery(p, 0.2)
     bat.limits(0.01)
@@ -179,3 +191,50 @@ def test_string_loss_halves_capacity_and_doubles_resistance():
     assert isolated == pytest.approx(e_full / p.strings)
     assert bat.r0_ohm == pytest.approx(r0 * p.strings / (p.strings - 1))
     assert bat.q_As == pytest.approx(p.cell_capacity_Ah * 3600 * p.cells_parallel * (p.strings - 1))
+
+
+def test_resistance_follows_the_soc_table_and_arrhenius():
+    p = BatteryParams()
+    n_ratio = p.cells_series / (p.cells_parallel * p.strings)
+    bat = Battery(p, 0.25)  # between the 0.2 and 0.3 table points
+    bat.limits(0.01)
+    f = 0.5 * (p.resistance_soc_factor[2] + p.resistance_soc_factor[3])
+    assert bat.r0_ohm == pytest.approx(n_ratio * p.r0_cell_ohm * f, rel=1e-12)
+    assert bat.r1_ohm == pytest.approx(n_ratio * p.r1_cell_ohm * f, rel=1e-12)
+    bat = Battery(p, 0.5)
+    bat.temp_K = 313.15
+    bat.limits(0.01)
+    arr = math.exp(p.resistance_activation_K * (1 / 313.15 - 1 / p.resistance_ref_K))
+    assert bat.r0_ohm == pytest.approx(n_ratio * p.r0_cell_ohm * arr, rel=1e-12)
+    assert arr < 0.85  # warmer, less resistance
+
+
+def test_rc_capacitance_is_fixed_so_tau_follows_r1():
+    """Held at a SoC where the factor is 1.337, the RC pair relaxes with tau1 x 1.337."""
+    p = BatteryParams(resistance_activation_K=0.0)
+    bat = Battery(p, 0.05)
+    bat.v1_V = 1.0
+    dt = 0.01
+    steps = 1000
+    for _ in range(steps):
+        bat.limits(dt)
+        bat.step(0.0, dt)
+    tau = p.tau1_s * p.resistance_soc_factor[0]
+    assert bat.v1_V == pytest.approx(math.exp(-steps * dt / tau), rel=1e-9)
+
+
+def test_peak_current_budget():
+    """A peak rating above the continuous one is available for its time, then the continuous."""
+    p = BatteryParams(i_discharge_cont_cell_A=7.28, i_discharge_max_cell_A=15.0)
+    n_p = p.cells_parallel * p.strings
+    bat = Battery(p, 0.8)
+    dt = 0.1
+    t = 0.0
+    while True:
+        bat.limits(dt)
+        if bat.power_for_current_W(15.0 * n_p) > bat.dis_max_W * (1 + 1e-9):
+            break
+        bat.step(bat.power_for_current_W(15.0 * n_p), dt)
+        t += dt
+    assert t == pytest.approx(p.discharge_peak_time_s, abs=dt + 1e-9)
+    assert bat.dis_max_W == pytest.approx(bat.power_for_current_W(7.28 * n_p))
