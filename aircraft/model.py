@@ -6,8 +6,9 @@ take-off runway and flies the plan. Each `step(shaft_power_W, regen_power_W)` is
 
 - the motor: JSBSim's electric engine gives throttle x rating at the shaft, instantly, and its
   torque is P / omega, which is unbounded near 0 rpm. Here the shaft power is limited to what a
-  real motor gives: P <= T_max x max(omega, 1 rad/s) (a torque limit), P <= the rating; the
-  throttle is then P / rating. `shaft_power_W` after the step is what was applied.
+  real motor gives: P <= T_max x max(omega, 1 rad/s) (a torque limit), P <= the take-off
+  rating; the throttle is then P / rating. Rating, torque and the regeneration cut-off are the
+  powertrain's `MotorParams` (`powertrain/params.py`), the one definition of the motor. `shaft_power_W` after the step is what was applied.
 - regeneration: a negative shaft power (or `regen_power_W`) is taken from the airflow by the
   windmilling propeller: a drag force F = P_regen / V along the wind, through JSBSim's
   `<external_reactions>` (property aircraft/regen-power-W), with the motor's throttle at zero.
@@ -20,7 +21,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -31,28 +31,11 @@ from aircraft.autopilot import Autopilot, AutopilotGains, Controls, Sensors, Tou
 from aircraft.plan import DEFAULT_PLAN, FlightPlan
 from cosim.errors import UserError, require
 from cosim.messages import AircraftState
+from powertrain.params import MotorParams
 
 FT_M = 0.3048
 KT_M_S = 1852.0 / 3600.0
 MODEL_NAME = "panthera_hybrid"
-
-
-@dataclass(frozen=True, slots=True)
-class MotorParams:
-    """The propulsion motor as the aircraft sees it (the powertrain owns its efficiency)."""
-
-    rating_W: float = 200_000.0
-    """Maximum shaft power: 200 kW, Pipistrel's hybrid Panthera (australianflying.com.au)."""
-    max_torque_N_m: float = 900.0
-    """ASSUMPTION: a direct-drive motor's peak torque; 200 kW is available from 2120 rpm up
-    (the propeller governs at 2600 rpm, 735 N*m at full power)."""
-    min_regen_tas_m_s: float = 20.0
-    """Below this true airspeed no regeneration is applied (the windmill gives nothing)."""
-
-    def __post_init__(self) -> None:
-        require(self.rating_W > 0.0, "rating_W", self.rating_W, "> 0")
-        require(self.max_torque_N_m > 0.0, "max_torque_N_m", self.max_torque_N_m, "> 0")
-        require(self.min_regen_tas_m_s >= 0.0, "min_regen_tas_m_s", self.min_regen_tas_m_s, ">= 0")
 
 
 def data_root() -> str:
@@ -299,17 +282,17 @@ class Aircraft:
         m = self.motor
         omega = self._get_rpm() * (2.0 * math.pi / 60.0)
         p_max = m.max_torque_N_m * (1.0 if omega < 1.0 else omega)  # max(omega, 1.0)
-        if not p_max < m.rating_W:  # min(rating, p_max)
-            p_max = m.rating_W
+        if not p_max < m.takeoff_W:  # min(rating, p_max)
+            p_max = m.takeoff_W
         self.torque_limited = p > p_max
         if p > p_max:
             p = p_max
         s = self._sensors
-        if s.tas_m_s < m.min_regen_tas_m_s:
+        if s.tas_m_s < m.regen_min_tas_m_s:
             regen = 0.0
         self.shaft_power_W = p
         self.regen_power_W = regen
-        self._set_throttle(p / m.rating_W)
+        self._set_throttle(p / m.takeoff_W)
         self._set_regen(regen)
         self._apply(self.autopilot.update(s, self.dt_s))
         if not self.fdm.run():

@@ -36,6 +36,8 @@ from dataclasses import dataclass
 from cosim.errors import require
 from cosim.messages import Bump, Friction, Graininess, HapticScene, PowertrainState, ReturnForce
 from lever.mapping import PowerLeverMap
+from powertrain.motor import shaft_from_dc_W
+from powertrain.params import MotorParams
 
 CUE_RULES: tuple[str, ...] = (
     "ice_only_friction",
@@ -91,8 +93,6 @@ class CueParams:
     """A border's pattern is sent while the lever is this close to it (5 bump widths)."""
     depleting_threshold_W: float = 500.0
     """Battery discharge above this counts as "the batteries deplete" (below: sensor noise)."""
-    motor_efficiency_norm: float = 0.95
-    """Shaft power per DC-bus watt at the assist border (assumption, a 95 % motor+inverter)."""
     direction_hysteresis_m: float = 0.001
     """Lever travel that sets the direction of motion (for the regen-entry bump)."""
     motion_hold_s: float = 0.5
@@ -113,7 +113,6 @@ class CueParams:
             "bump_width_m",
             "regen_bump_width_m",
             "grain_width_m",
-            "motor_efficiency_norm",
             "border_resolution_m",
         ):
             v = getattr(self, name)
@@ -135,12 +134,6 @@ class CueParams:
             require(v >= 0, name, v, ">= 0")
         require(self.stiction_ratio >= 1.0, "stiction_ratio", self.stiction_ratio, ">= 1")
         require(
-            self.motor_efficiency_norm <= 1.0,
-            "motor_efficiency_norm",
-            self.motor_efficiency_norm,
-            "<= 1",
-        )
-        require(
             self.friction_very_low_N < self.friction_low_N < self.friction_high_N,
             "friction levels",
             (self.friction_very_low_N, self.friction_low_N, self.friction_high_N),
@@ -155,8 +148,15 @@ class CueLogic:
     regen-entry bump needs ("when moving the power lever backward").
     """
 
-    def __init__(self, params: CueParams | None = None, lever_map: PowerLeverMap | None = None):
+    def __init__(
+        self,
+        params: CueParams | None = None,
+        lever_map: PowerLeverMap | None = None,
+        motor: MotorParams | None = None,
+    ):
         self.params = params or CueParams()
+        self.motor = motor or MotorParams()
+        """The powertrain's motor, whose loss law turns the ICE's DC power into shaft power."""
         self.lever_map = lever_map or PowerLeverMap()
         self._max_power_W = self.lever_map.max_power_W  # (read every exchange)
         self._regen_end_m = self.lever_map.regen_end_m
@@ -196,7 +196,7 @@ class CueLogic:
         None when there is no ICE share (failed, out of fuel), when the battery cannot assist
         (the ICE's share reaches the power available) or when the border is past the stroke.
         """
-        ice_shaft_W = pt.ice_available_W * self.params.motor_efficiency_norm
+        ice_shaft_W = shaft_from_dc_W(pt.ice_available_W, self.motor)
         if ice_shaft_W <= 0.0 or ice_shaft_W >= pt.powera_W:
             return None
         if ice_shaft_W >= self._max_power_W:

@@ -35,7 +35,7 @@ from cosim.errors import UserError, require
 from cosim.messages import PowertrainState
 from powertrain.battery import Battery
 from powertrain.ice import OFF, Ice
-from powertrain.motor import shaft_from_dc_W
+from powertrain.motor import dc_from_shaft_W, shaft_from_dc_W
 from powertrain.params import PowertrainParams
 from powertrain.strategy import EnergyStrategy, RuleBasedStrategy
 
@@ -97,8 +97,7 @@ class Powertrain:
         "_gen_failed",
         "_ice",
         "_isolated_J",
-        "_k1",
-        "_k2",
+        "_motor",
         "_overload_J",
         "_stored0_J",
         "_strategy",
@@ -161,8 +160,7 @@ class Powertrain:
         self._failures_t: tuple[str, ...] = ()
         """The active failures in FAILURES order (kept with _failures: read every state())."""
         self._eta = p.ice.generator_efficiency
-        self._k1 = p.motor.loss_k1
-        self._k2 = p.motor.loss_k2_per_W
+        self._motor = p.motor
         self._eps = p.flow_eps_W
         self._elec_rated_W = p.ice.electrical_rated_W
         m = p.motor
@@ -187,7 +185,7 @@ class Powertrain:
         self.motor_limit_W = m.takeoff_W
         self.powera_W = min(
             self.motor_limit_W,
-            shaft_from_dc_W(self.ice_available_W + self._bat.dis_max_W, self._k1, self._k2),
+            shaft_from_dc_W(self.ice_available_W + self._bat.dis_max_W, self._motor),
         )
 
     # ------------------------------------------------------------------ failures
@@ -356,9 +354,7 @@ class Powertrain:
             raise UserError("powertrain step: tas_m_s is NaN")
         bat = self._bat
         ice = self._ice
-        k1 = self._k1
-        k2 = self._k2
-        mp = self.p.motor
+        mp = self._motor
         bat.limits(dt_s)
         dis_max = bat.dis_max_W
         chg_max = bat.chg_max_W
@@ -380,9 +376,12 @@ class Powertrain:
             if regen > cap:
                 regen = cap
             # shaft power whose DC output the battery can take (regen DC <= charge limit)
-            x = -shaft_from_dc_W(-chg_max, k1, k2) if chg_max > 0.0 else 0.0
+            x = -shaft_from_dc_W(-chg_max, mp) if chg_max > 0.0 else 0.0
             if regen > x:
                 regen = x
+            # below the drive's no-load loss the windmill yields nothing
+            if regen > 0.0 and dc_from_shaft_W(-regen, mp) >= 0.0:
+                regen = 0.0
         self.regen_available_W = regen
 
         # what ICE + generator can give, and powera
@@ -391,21 +390,16 @@ class Powertrain:
         else:
             ice_avail = self._elec_rated_W
         self.ice_available_W = ice_avail
-        # shaft power from a DC power (inverse of the motoring loss law, stable root)
-        dc = ice_avail + dis_max
-        b1 = 1.0 + k1
-        avail = 2.0 * dc / (b1 + math.sqrt(b1 * b1 + 4.0 * k2 * dc))
+        avail = shaft_from_dc_W(ice_avail + dis_max, mp)
         powera = avail if avail < lim else lim
         self.powera_W = powera
         self.powerd_W = powerd_W
 
         # DC load of the demand within the limits (for the strategy)
         if powerd_W >= 0.0:
-            pd = powerd_W if powerd_W < powera else powera
-            load = pd + k1 * pd + k2 * pd * pd
+            load = dc_from_shaft_W(powerd_W if powerd_W < powera else powera, mp)
         else:
-            x = -powerd_W if -powerd_W < regen else regen
-            load = -(x - k1 * x - k2 * x * x)
+            load = dc_from_shaft_W(powerd_W if -powerd_W < regen else -regen, mp)
 
         on, gen_sp, shaft = self._strategy.decide(
             powerd_W, load, bat.soc_norm, ice.mode != OFF, ice_avail, chg_max, regen
@@ -431,16 +425,14 @@ class Powertrain:
         gen = ice.power_W * eta
 
         # DC bus: the battery is the slack within its limits
-        if shaft >= 0.0:
-            mdc = shaft + k1 * shaft + k2 * shaft * shaft
-        else:
-            x = -shaft
-            mdc = -(x - k1 * x - k2 * x * x)
+        mdc = dc_from_shaft_W(shaft, mp)
         b = mdc - gen
         if b > dis_max:
             mdc = gen + dis_max
-            shaft = shaft_from_dc_W(mdc, k1, k2)
-            b = dis_max
+            shaft = shaft_from_dc_W(mdc, mp)
+            if shaft == 0.0:  # not even the no-load loss: the drive stays off
+                mdc = 0.0
+            b = mdc - gen
         elif b < -chg_max:
             # the battery cannot take it all: curtail the generator first (its energy costs
             # fuel, the regenerated energy does not), then cut the regeneration
@@ -453,7 +445,9 @@ class Powertrain:
             b = mdc - gen
             if b < -chg_max:
                 mdc = gen - chg_max
-                shaft = shaft_from_dc_W(mdc, k1, k2)
+                shaft = shaft_from_dc_W(mdc, mp)
+                if shaft == 0.0:
+                    mdc = 0.0
                 b = mdc - gen
         bat.step(b, dt_s)
 

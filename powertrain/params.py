@@ -287,10 +287,13 @@ class IceParams:
 class MotorParams:
     """Propeller motor and inverter.
 
-    Ratings: 200 kW take-off, 150 kW continuous (HYPSTAIR press release). Losses: a polynomial
-    in shaft power, loss = k1 |P| + k2 P^2 (copper losses ~ P^2, switching and iron ~ |P|),
-    giving 95.2 % at 150 kW and 94.3 % at 200 kW for motor and inverter together (assumption:
-    typical of permanent-magnet aircraft drives). The same law holds in regeneration.
+    Ratings: 200 kW take-off, 150 kW continuous (HYPSTAIR press release). Losses
+    (`powertrain/motor.py`): loss = P0 + k1 |P| + k2 P^2 while the drive is active, Larminie &
+    Lowry's motor loss model at the governed speed (no-load iron, windage and constant losses
+    P0, inverter losses ~ current, copper ~ torque^2). The coefficients are assumptions: they
+    give 94.5 % at 150 kW, 93.8 % at 200 kW and 82 % at 10 kW for motor and inverter together.
+    The same law holds in regeneration. The aircraft's side (`aircraft/model.py`) reads its
+    rating, torque limit and regeneration cut-off from this class too.
     """
 
     takeoff_W: float = 200e3
@@ -299,7 +302,10 @@ class MotorParams:
     """Continuous rating, 150 kW (HYPSTAIR press release)."""
     takeoff_time_s: float = 300.0
     """How long the take-off rating may be used: the usual 5 min take-off limit (assumption)."""
-    loss_k1: float = 0.02
+    loss_p0_W: float = 2000.0
+    """No-load loss of the spinning drive (iron, windage, inverter idle), 1.3 % of the 150 kW
+    continuous rating (assumption; unknown within about 1-3 kW, issue 19)."""
+    loss_k1: float = 0.015
     """Loss proportional to |shaft power| (assumption)."""
     loss_k2_per_W: float = 2.0e-7
     """Loss proportional to shaft power squared, 1/W (assumption: 4.5 kW at 150 kW)."""
@@ -318,6 +324,9 @@ class MotorParams:
     regen_min_tas_m_s: float = 25.0
     """No regeneration below this airspeed (assumption: below the approach speed the
     windmilling power is negligible)."""
+    max_torque_N_m: float = 900.0
+    """Peak torque of the direct-drive motor (assumption): 200 kW is available from 2120 rpm up
+    (the propeller governs at 2600 rpm, 735 N m at full power)."""
 
     def __post_init__(self) -> None:
         for name in (
@@ -326,6 +335,7 @@ class MotorParams:
             "takeoff_time_s",
             "propeller_diameter_m",
             "air_density_kg_m3",
+            "max_torque_N_m",
         ):
             require(_finite_pos(getattr(self, name)), name, getattr(self, name), "> 0")
         require(
@@ -335,6 +345,12 @@ class MotorParams:
             "<= takeoff_W",
         )
         require(
+            _finite_nonneg(self.loss_p0_W) and self.loss_p0_W < 0.1 * self.continuous_W,
+            "loss_p0_W",
+            self.loss_p0_W,
+            ">= 0 and below 10 % of the continuous rating",
+        )
+        require(
             _finite_nonneg(self.loss_k1) and self.loss_k1 < 0.5,
             "loss_k1",
             self.loss_k1,
@@ -342,7 +358,9 @@ class MotorParams:
         )
         require(
             _finite_nonneg(self.loss_k2_per_W)
-            and (1.0 - self.loss_k1) ** 2 - 4.0 * self.loss_k2_per_W * self.takeoff_W > 0,
+            and (1.0 - self.loss_k1) ** 2
+            - 4.0 * self.loss_k2_per_W * (self.takeoff_W + self.loss_p0_W)
+            > 0,
             "loss_k2_per_W",
             self.loss_k2_per_W,
             ">= 0 and small enough that regeneration at the take-off rating still yields power",

@@ -6,7 +6,9 @@ import math
 
 import pytest
 
-from aircraft.model import Aircraft, MotorParams
+import aircraft.model
+from aircraft.model import Aircraft
+from powertrain.params import MotorParams
 
 HP_W = 745.7  # JSBSim's electric engine: hptowatts
 
@@ -43,10 +45,16 @@ def test_full_power_at_governed_rpm_and_torque_bounded(ac: Aircraft) -> None:
 def test_power_above_the_rating_is_clipped(ac: Aircraft) -> None:
     for _ in range(600):
         ac.step(260e3)
-    assert ac.shaft_power_W == pytest.approx(MotorParams().rating_W)
+    assert ac.shaft_power_W == pytest.approx(MotorParams().takeoff_W)
     assert ac.property("propulsion/engine/power-hp") * HP_W == pytest.approx(200e3, rel=1e-6)
 
 
 def test_motor_params_are_checked() -> None:
     with pytest.raises(ValueError, match="max_torque_N_m"):
         MotorParams(max_torque_N_m=0.0)
+
+
+def test_one_motor_definition_for_aircraft_and_powertrain() -> None:
+    """The aircraft applies the powertrain's motor (rating, torque, regeneration cut-off)."""
+    assert aircraft.model.MotorParams is MotorParams
+    assert Aircraft().motor.regen_min_tas_m_s == MotorParams().regen_min_tas_m_s

@@ -10,6 +10,8 @@ from cosim.errors import ParameterError
 from cosim.messages import PowertrainState
 from lever.cues import CUE_RULES, CueLogic, CueParams
 from lever.mapping import PowerLeverMap
+from powertrain.motor import shaft_from_dc_W
+from powertrain.params import MotorParams
 
 MAP = PowerLeverMap()
 
@@ -88,7 +90,8 @@ def test_battery_alone_after_ice_failure_depletes_and_has_no_border_bump():
 
 def test_assist_border_bump_at_ice_share_both_ways():
     p = CueParams()
-    border = x_of(100e3 * p.motor_efficiency_norm)
+    # the ICE's 100 kW DC through the powertrain's own motor loss law
+    border = x_of(shaft_from_dc_W(100e3, MotorParams()))
     logic = CueLogic()
     # approaching from below and from above: the same bump at the same place
     for x in (border - 0.01, border, border + 0.01):
@@ -106,8 +109,14 @@ def test_assist_border_moves_with_the_ice_available_power():
     logic = CueLogic()
     b1 = logic.assist_border_m(pt(ice_available_W=100e3))
     b2 = logic.assist_border_m(pt(ice_available_W=50e3))
-    assert b1 == pytest.approx(x_of(95e3))
-    assert b2 == pytest.approx(x_of(47.5e3))
+    # DC minus the motor's losses (no-load 2 kW + 1.5 % + k2 P^2): about 95.7 and 47.3 kW
+    m = MotorParams()
+    for dc, b in ((100e3, b1), (50e3, b2)):
+        shaft = shaft_from_dc_W(dc, m)
+        assert shaft + m.loss_p0_W + m.loss_k1 * shaft + m.loss_k2_per_W * shaft**2 == (
+            pytest.approx(dc, rel=1e-12)
+        )
+        assert b == pytest.approx(x_of(shaft))
     # the ICE covers all that is available: the battery cannot assist, no border
     assert logic.assist_border_m(pt(ice_available_W=100e3, powera_W=90e3)) is None
 

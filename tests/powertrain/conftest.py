@@ -37,7 +37,8 @@ def checked_step(
     b = pt.battery_power_W
     i = bat.current_A
     k1, k2 = p.motor.loss_k1, p.motor.loss_k2_per_W
-    motor_loss = k1 * abs(shaft) + k2 * shaft * shaft
+    p0 = p.motor.loss_p0_W if shaft != 0.0 else 0.0  # the no-load loss while the drive runs
+    motor_loss = p0 + k1 * abs(shaft) + k2 * shaft * shaft
     gen_loss = pt.ice_power_W * (1.0 - p.ice.generator_efficiency)
     # the OCV at the step's middle SoC (the step's mean OCV for a held current)
     ocv = n_s * cell_ocv_V(0.5 * (soc0 + bat.soc_norm))

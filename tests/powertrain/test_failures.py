@@ -21,27 +21,28 @@ def settle(
 
 def battery_only_powera(pt: Powertrain) -> float:
     m = pt.p.motor
-    return min(pt.motor_limit_W, shaft_from_dc_W(pt.battery.dis_max_W, m.loss_k1, m.loss_k2_per_W))
+    return min(pt.motor_limit_W, shaft_from_dc_W(pt.battery.dis_max_W, m))
 
 
 @pytest.mark.parametrize("failure", ["ice", "generator"])
 def test_ice_or_generator_failure_leaves_the_battery_alone(failure):
     pt = Powertrain(soc0_norm=0.75)
-    settle(pt, 20.0, 60e3)
+    settle(pt, 20.0, 30e3)
     before = pt.state(0.0)
     assert before.flow_case == "a"
     pt.inject(failure)
-    settle(pt, 1.0, 60e3)
+    settle(pt, 1.0, 30e3)
     after = pt.state(1.0)
     assert after.ice_available_W == 0.0
     assert after.generator_power_W == 0.0
     assert after.flow_case == "d"
     assert after.powera_W == pytest.approx(battery_only_powera(pt), rel=1e-9)
     assert after.powera_W < before.powera_W - 0.9 * before.ice_available_W * 0.9
-    assert after.power_shaft_W == pytest.approx(60e3)  # the battery can carry 60 kW alone
+    # the M50 pack's continuous rating (58 A, ~38 kW) carries 30 kW alone
+    assert after.power_shaft_W == pytest.approx(30e3)
     assert after.failures == (failure,)
     pt.repair(failure)
-    settle(pt, 20.0, 60e3)
+    settle(pt, 20.0, 30e3)
     assert pt.state(0.0).flow_case == "a"
     assert pt.powera_W == pytest.approx(before.powera_W, rel=0.02)
     assert pt.state(0.0).failures == ()
@@ -83,11 +84,11 @@ def test_battery_string_loss_halves_the_battery_share_of_powera():
 def test_string_loss_with_the_ice_failed_limits_the_shaft_power():
     pt = Powertrain(soc0_norm=0.9)
     pt.inject("ice")
-    settle(pt, 2.0, 90e3)
-    assert pt.flow_case == "d" and pt.power_shaft_W == pytest.approx(90e3)
+    settle(pt, 2.0, 30e3)
+    assert pt.flow_case == "d" and pt.power_shaft_W == pytest.approx(30e3)
     pt.inject("battery_string")
-    settle(pt, 0.5, 90e3)
-    assert pt.powera_W < 60e3
+    settle(pt, 0.5, 30e3)
+    assert pt.powera_W < 25e3  # one string's 29 A: ~20 kW
     assert pt.power_shaft_W == pytest.approx(pt.powera_W, rel=1e-6)
     assert pt.state(0.0).failures == ("ice", "battery_string")
 
@@ -96,7 +97,8 @@ def test_motor_derate_caps_powera_and_the_battery_share():
     pt = Powertrain(soc0_norm=0.75)
     settle(pt, 20.0, 150e3)
     assert pt.flow_case == "c"
-    assert pt.powera_W > 180e3
+    # the generator's 99.75 kW and the pack's ~38 kW continuous, through the motor's losses
+    assert 120e3 < pt.powera_W < 140e3
     share_before = pt.battery_power_W
     pt.inject("motor_derate")
     settle(pt, 20.0, 150e3)
@@ -105,10 +107,11 @@ def test_motor_derate_caps_powera_and_the_battery_share():
     assert pt.power_shaft_W == pytest.approx(limit)
     # 100 kW at the shaft is 104 kW DC: the battery adds only what the generator lacks
     assert pt.battery_power_W == pytest.approx(pt.motor_power_W - pt.generator_power_W)
-    assert pt.battery_power_W < 0.15 * share_before
+    assert pt.battery_power_W < 0.25 * share_before
     pt.repair("motor_derate")
     settle(pt, 5.0, 150e3)
-    assert pt.power_shaft_W == pytest.approx(150e3)
+    assert pt.power_shaft_W == pytest.approx(min(150e3, pt.powera_W))
+    assert pt.powera_W > 120e3
 
 
 def test_deep_motor_derate_makes_c_into_a():
@@ -170,7 +173,5 @@ def test_losing_the_only_string_leaves_the_generator_alone():
     assert pt.generator_power_W == pytest.approx(pt.motor_power_W)
     assert pt.flow_case == "a"
     m = pt.p.motor
-    assert pt.powera_W == pytest.approx(
-        shaft_from_dc_W(pt.ice_available_W, m.loss_k1, m.loss_k2_per_W)
-    )
+    assert pt.powera_W == pytest.approx(shaft_from_dc_W(pt.ice_available_W, m))
     assert abs(pt.audit().residual_rel) < 1e-6

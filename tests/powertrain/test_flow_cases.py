@@ -69,9 +69,9 @@ def test_one_mission_visits_every_case(step_checked):
     for seconds, pd, tas, gnd in [
         (30, 10e3, 0.0, True),  # d
         (60, 200e3, 30.0, True),  # c
-        (400, 150e3, 45.0, False),  # c, SoC falls below the target
+        (900, 150e3, 45.0, False),  # c, SoC falls below the target
         (120, 60e3, 60.0, False),  # b
-        (60, -25e3, 60.0, False),  # e
+        (60, -10e3, 60.0, False),  # e (below the cells' charge rating: the ICE adds charge)
     ]:
         seen.update(run(step_checked, pt, seconds, pd, tas, gnd))
     pt2 = Powertrain(soc0_norm=0.75)

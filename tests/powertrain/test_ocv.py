@@ -33,8 +33,9 @@ def test_interpolated_table_within_half_a_millivolt_of_the_fits():
 
 def test_window_and_monotonic():
     t = load_table()
-    assert t[0] == pytest.approx(2.4977, abs=1e-3)
-    assert t[-1] == pytest.approx(4.1929, abs=1e-3)
+    # PyBaMM's balanced stoichiometry puts the ends on the cut-off voltages
+    assert t[0] == pytest.approx(2.5, abs=1e-3)
+    assert t[-1] == pytest.approx(4.2, abs=1e-3)
     assert all(b > a for a, b in itertools.pairwise(t))
 
 

@@ -87,5 +87,5 @@ def test_defaults_are_the_hypstair_figures():
 
 def test_derived_values_follow_overridden_fields():
     b = BatteryParams(strings=3)
-    assert b.capacity_Ah == pytest.approx(3 * 4 * 5.0)
+    assert b.capacity_Ah == pytest.approx(3 * 4 * b.cell_capacity_Ah)
     assert b.cells == 180 * 4 * 3

@@ -29,14 +29,18 @@ def test_ice_carries_base_load_battery_the_peak():
     settle(pt, 20.0, 170e3)
     assert pt.generator_power_W == pytest.approx(pt.p.ice.electrical_rated_W, rel=0.01)
     assert pt.battery_power_W == pytest.approx(pt.motor_power_W - pt.generator_power_W)
-    assert pt.battery_power_W > 60e3
+    # the peak is the battery's up to its rating (here the continuous current binds)
+    assert pt.battery_power_W == pytest.approx(pt.battery.dis_max_W, rel=1e-6)
+    assert pt.battery_power_W > 30e3
 
 
 def test_charges_below_target_soc():
     sp = RuleBasedParams()
     pt = Powertrain(soc0_norm=sp.target_soc_norm - 0.1)
     settle(pt, 20.0, 40e3)
-    assert pt.battery_power_W == pytest.approx(-sp.charge_power_W, rel=0.01)
+    # charge_power_W, or less where the cells' 0.7 C charge rating binds
+    want = min(sp.charge_power_W, pt.battery.chg_max_W)
+    assert pt.battery_power_W == pytest.approx(-want, rel=0.01)
     pt2 = Powertrain(soc0_norm=sp.target_soc_norm + 0.05)
     settle(pt2, 20.0, 40e3)
     assert abs(pt2.battery_power_W) < 100.0
@@ -55,7 +59,7 @@ def test_battery_only_at_high_soc_and_ice_restart_hysteresis():
     pt = Powertrain(soc0_norm=0.95)
     settle(pt, 10.0, 20e3)  # DC load below battery_only_max_W
     assert pt.ice_mode == "off" and pt.flow_case == "d"
-    settle(pt, 10.0, 28e3)  # between the two thresholds: stays off
+    settle(pt, 10.0, 26e3)  # between the two thresholds (DC 28.5 kW): stays off
     assert pt.ice_mode == "off"
     settle(pt, 10.0, sp.ice_start_load_W * 1.1)
     assert pt.ice_mode == "running"
