@@ -1,7 +1,11 @@
 """ICE and generator: start and stop, first-order power response, BSFC fuel flow, fuel tank.
 
 States: off -> starting (for `start_time_s`, idle fuel, no power) -> running. Running, the
-brake power follows its target with a first-order lag, P' = P + (P_t - P)(1 - exp(-dt / tau));
+brake power follows its target with a first-order lag, P' = P + (P_t - P)(1 - exp(-dt / tau)),
+the target held to the take-off power for at most `takeoff_time_s` above the continuous power
+(time counted while above it, given back 1:1 while below 90 % of it), to the continuous power
+after (`limit_W`; a power above the limit drops to it at once, as the governor can); 
+`reachable_W(dt)` is the most the next step can give (0 off or starting);
 stopping cuts the power at once. Fuel flow is max(idle flow, BSFC(load) P), BSFC interpolated
 linearly on the load grid; when the tank runs dry within a step, the step's power is scaled
 to the fuel there was, and the engine stops. The generator turns brake power into DC power
@@ -28,7 +32,10 @@ class Ice:
         "_inv_rated",
         "_kgJ",
         "_lhv",
+        "_cont",
         "_n",
+        "_over_s",
+        "_takeoff_s",
         "_rated",
         "failed",
         "fuel_burned_kg",
@@ -56,6 +63,10 @@ class Ice:
         self._idle_kg_s = p.idle_fuel_kg_h / 3600.0
         self._inv_rated = 1.0 / p.rated_W
         self._rated = p.rated_W
+        self._cont = p.continuous_W
+        self._takeoff_s = p.takeoff_time_s
+        self._over_s = 0.0
+        """Time spent above the continuous power, not yet given back."""
         self._lhv = p.fuel_lhv_J_kg
         # g/kWh -> kg/J
         self._kgJ = tuple(v / 3.6e9 for v in p.bsfc_g_kWh)
@@ -64,6 +75,23 @@ class Ice:
     @property
     def can_run(self) -> bool:
         return not self.failed and self.fuel_kg > 0.0
+
+    @property
+    def limit_W(self) -> float:
+        """Brake power allowed now: take-off while its budget lasts, else continuous."""
+        return self._rated if self._over_s < self._takeoff_s else self._cont
+
+    def reachable_W(self, dt_s: float) -> float:
+        """The most brake power the next step of dt_s can give: 0 unless running, else the
+        first-order approach towards `limit_W` (what `step` gives with the target at the limit)."""
+        if self.mode != RUNNING or self.failed or self.fuel_kg <= 0.0:
+            return 0.0
+        if dt_s != self._dt:
+            self._dt = dt_s
+            self._a = 1.0 - math.exp(-dt_s / self.p.tau_s)
+        lim = self.limit_W
+        p = self.power_W + (lim - self.power_W) * self._a
+        return p if p < lim else lim
 
     def bsfc_kg_J(self, power_W: float) -> float:
         """Brake-specific fuel consumption at a brake power, kg/J."""
@@ -84,6 +112,9 @@ class Ice:
             self.power_W = 0.0
             self.fuel_power_W = 0.0
             self.start_timer_s = 0.0
+            if self._over_s > 0.0:  # the take-off time is given back while stopped too
+                o = self._over_s - dt_s
+                self._over_s = o if o > 0.0 else 0.0
             return
         mode = self.mode
         if mode == OFF:
@@ -99,13 +130,21 @@ class Ice:
             if dt_s != self._dt:
                 self._dt = dt_s
                 self._a = 1.0 - math.exp(-dt_s / self.p.tau_s)
-            rated = self._rated
+            rated = self._rated if self._over_s < self._takeoff_s else self._cont
             if target_W > rated:
                 target_W = rated
             elif target_W < 0.0:
                 target_W = 0.0
             power = self.power_W + (target_W - self.power_W) * self._a
+            if power > rated:  # the take-off time is up: down to the continuous power at once
+                power = rated
         self._burn(power, dt_s)
+        # the take-off time: counted above the continuous power, given back below 90 % of it
+        if self.power_W > self._cont:
+            self._over_s += dt_s
+        elif self._over_s > 0.0 and self.power_W < 0.9 * self._cont:
+            o = self._over_s - dt_s
+            self._over_s = o if o > 0.0 else 0.0
 
     def curtail(self, power_W: float, dt_s: float) -> None:
         """Lower this step's brake power to `power_W` (<= the stepped power) and re-book its fuel."""

@@ -8,10 +8,15 @@ the energy audit of the run so far.
 One step:
 1. the battery's discharge / charge power limits for this step, the motor's rating (take-off
    or continuous, derated after a failure), the windmilling power the propeller offers, and
-   `ice_available_W` (the generator's DC rating unless the ICE or generator has failed or the
-   tank is dry; a stopped but healthy ICE counts, the strategy starts it when needed);
-2. `powera_W`: the shaft power the motor could deliver from ICE+generator and battery now,
-   min(motor rating, shaft power of (ice_available_W + battery discharge limit));
+   `ice_available_W` (the DC power of the ICE at its rating now, take-off or continuous, through
+   the generator, within the generator's rating; 0 if the ICE or generator has failed or the
+   tank is dry; a stopped but healthy ICE counts: the strategy starts it when needed);
+2. `powera_W`: the shaft power the motor can deliver this step, min(motor rating, shaft power
+   of (the DC power the ICE can reach this step + battery discharge limit)). The ICE's share is
+   what it can give now: nothing while stopped or starting, its first-order approach to its
+   rating while running, so the shaft gets powera whenever the demand exceeds it.
+   `power_sustained_W` is what the powertrain can hold for good: min(motor continuous, shaft
+   power of (ICE continuous via the generator + the battery's continuous current limit now));
 3. the strategy chooses ICE on/off, the generator setpoint and the shaft command;
 4. the ICE steps (start delay, first-order response, fuel);
 5. the DC bus: battery = motor DC - generator. Where that breaks a battery limit the motor
@@ -89,7 +94,7 @@ class Powertrain:
         "_b_shaft_out",
         "_bat",
         "_derate",
-        "_elec_rated_W",
+        "_gen_rated_W",
         "_eps",
         "_eta",
         "_failures",
@@ -110,6 +115,7 @@ class Powertrain:
         "motor_power_W",
         "p",
         "power_shaft_W",
+        "power_sustained_W",
         "powera_W",
         "powerd_W",
         "regen_available_W",
@@ -162,7 +168,7 @@ class Powertrain:
         self._eta = p.ice.generator_efficiency
         self._motor = p.motor
         self._eps = p.flow_eps_W
-        self._elec_rated_W = p.ice.electrical_rated_W
+        self._gen_rated_W = p.ice.generator_rated_W
         m = p.motor
         self._windmill_k = m.windmill_cp * 0.5 * m.air_density_kg_m3 * m.disc_area_m2
         self._overload_J = 0.0
@@ -183,9 +189,11 @@ class Powertrain:
         self._bat.limits(1.0 / 120.0)
         self.ice_available_W = self._ice_available()
         self.motor_limit_W = m.takeoff_W
-        self.powera_W = min(
-            self.motor_limit_W,
-            shaft_from_dc_W(self.ice_available_W + self._bat.dis_max_W, self._motor),
+        # the ICE is stopped: the battery alone, now
+        self.powera_W = min(self.motor_limit_W, shaft_from_dc_W(self._bat.dis_max_W, m))
+        self.power_sustained_W = min(
+            m.continuous_W,
+            shaft_from_dc_W(self._ice_sustained() + self._bat.dis_max_W, m),
         )
 
     # ------------------------------------------------------------------ failures
@@ -193,7 +201,14 @@ class Powertrain:
         ice = self._ice
         if self._gen_failed or ice.failed or ice.fuel_kg <= 0.0:
             return 0.0
-        return self.p.ice.electrical_rated_W
+        g = ice.limit_W * self._eta
+        return g if g < self._gen_rated_W else self._gen_rated_W
+
+    def _ice_sustained(self) -> float:
+        ice = self._ice
+        if self._gen_failed or ice.failed or ice.fuel_kg <= 0.0:
+            return 0.0
+        return self.p.ice.electrical_continuous_W
 
     def inject(self, failure: str) -> None:
         """Inject a failure: "ice", "generator", "battery_string" (one string lost), "motor_derate"."""
@@ -385,19 +400,36 @@ class Powertrain:
         self.regen_available_W = regen
 
         # what ICE + generator can give, and powera
+        eta = self._eta
+        gen_rated = self._gen_rated_W
         if self._gen_failed or ice.failed or ice.fuel_kg <= 0.0:
             ice_avail = 0.0
+            ice_now = 0.0
         else:
-            ice_avail = self._elec_rated_W
+            ice_avail = ice.limit_W * eta
+            if ice_avail > gen_rated:
+                ice_avail = gen_rated
+            ice_now = ice.reachable_W(dt_s) * eta
+            if ice_now > gen_rated:
+                ice_now = gen_rated
         self.ice_available_W = ice_avail
-        avail = shaft_from_dc_W(ice_avail + dis_max, mp)
+        avail = shaft_from_dc_W(ice_now + dis_max, mp)
         powera = avail if avail < lim else lim
         self.powera_W = powera
+        sus = shaft_from_dc_W(
+            (self.p.ice.electrical_continuous_W if ice_avail > 0.0 else 0.0) + dis_max, mp
+        )
+        cont_lim = mp.continuous_W * derate
+        self.power_sustained_W = sus if sus < cont_lim else cont_lim
         self.powerd_W = powerd_W
 
-        # DC load of the demand within the limits (for the strategy)
+        # DC load of the demand within the limits, the ICE counted at its rating (for the
+        # strategy: a demand beyond what the lagging ICE gives now asks it for its rating)
         if powerd_W >= 0.0:
-            load = dc_from_shaft_W(powerd_W if powerd_W < powera else powera, mp)
+            full = shaft_from_dc_W(ice_avail + dis_max, mp)
+            if full > lim:
+                full = lim
+            load = dc_from_shaft_W(powerd_W if powerd_W < full else full, mp)
         else:
             load = dc_from_shaft_W(powerd_W if -powerd_W < regen else -regen, mp)
 
@@ -416,7 +448,6 @@ class Powertrain:
             shaft = -regen if regen > 0.0 else 0.0
 
         # ICE and generator
-        eta = self._eta
         if gen_sp > ice_avail:
             gen_sp = ice_avail
         elif not gen_sp >= 0.0:  # negative or NaN

@@ -233,8 +233,15 @@ class IceParams:
     """
 
     rated_W: float = 105e3
-    """Brake power: enough to drive the 100 kW generator at its rating (105 kW x 0.95 = 99.75 kW;
-    assumption, of the order of a Rotax 915 iS's ~100 kW)."""
+    """Take-off brake power, for at most `takeoff_time_s`: a Rotax 915 iS's 104 kW (141 hp,
+    5 min; Rotax 915 iS operator's manual), rounded to drive the 100 kW generator at its
+    rating (105 kW x 0.95 = 99.75 kW)."""
+    continuous_W: float = 100.7e3
+    """Maximum continuous brake power: a Rotax 915 iS's 100.7 kW (135 hp; operator's manual)."""
+    takeoff_time_s: float = 300.0
+    """How long the ICE may run above its continuous power (Rotax 915 iS: take-off power for
+    5 min); the time is given back 1:1 while the ICE runs below 90 % of its continuous power or
+    is stopped (assumption: the manual gives no recovery rule)."""
     generator_efficiency: float = 0.95
     """Generator and its rectifier, shaft to DC bus (assumption: a permanent-magnet machine of
     HYPSTAIR's >5 kW/kg class is typically 95-97 % efficient)."""
@@ -256,8 +263,21 @@ class IceParams:
     """Usable fuel (assumption: ~62 L, the hybrid carries less fuel than the 210 L piston Panthera)."""
 
     def __post_init__(self) -> None:
-        for name in ("rated_W", "generator_rated_W", "tau_s", "fuel_lhv_J_kg", "fuel_capacity_kg"):
+        for name in (
+            "rated_W",
+            "generator_rated_W",
+            "tau_s",
+            "fuel_lhv_J_kg",
+            "fuel_capacity_kg",
+            "takeoff_time_s",
+        ):
             require(_finite_pos(getattr(self, name)), name, getattr(self, name), "> 0")
+        require(
+            _finite_pos(self.continuous_W) and self.continuous_W <= self.rated_W,
+            "continuous_W",
+            self.continuous_W,
+            "in (0, rated_W]",
+        )
         require(
             _finite_pos(self.generator_efficiency) and self.generator_efficiency <= 1.0,
             "generator_efficiency",
@@ -279,8 +299,13 @@ class IceParams:
 
     @property
     def electrical_rated_W(self) -> float:
-        """What ICE and generator together can give the DC bus."""
+        """What ICE and generator together can give the DC bus at the take-off power."""
         return min(self.generator_rated_W, self.rated_W * self.generator_efficiency)
+
+    @property
+    def electrical_continuous_W(self) -> float:
+        """What ICE and generator together can give the DC bus for good."""
+        return min(self.generator_rated_W, self.continuous_W * self.generator_efficiency)
 
 
 @dataclass(frozen=True, slots=True)

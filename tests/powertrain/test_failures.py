@@ -37,7 +37,8 @@ def test_ice_or_generator_failure_leaves_the_battery_alone(failure):
     assert after.generator_power_W == 0.0
     assert after.flow_case == "d"
     assert after.powera_W == pytest.approx(battery_only_powera(pt), rel=1e-9)
-    assert after.powera_W < before.powera_W - 0.9 * before.ice_available_W * 0.9
+    # powera loses the ICE's share of this step: at least what the generator was giving
+    assert after.powera_W < before.powera_W - 0.9 * before.generator_power_W
     # the M50 pack's continuous rating (58 A, ~38 kW) carries 30 kW alone
     assert after.power_shaft_W == pytest.approx(30e3)
     assert after.failures == (failure,)
@@ -173,5 +174,7 @@ def test_losing_the_only_string_leaves_the_generator_alone():
     assert pt.generator_power_W == pytest.approx(pt.motor_power_W)
     assert pt.flow_case == "a"
     m = pt.p.motor
-    assert pt.powera_W == pytest.approx(shaft_from_dc_W(pt.ice_available_W, m))
+    # the generator alone: its rating, short of the ICE's first-order approach to it
+    assert pt.powera_W == pytest.approx(shaft_from_dc_W(pt.ice_available_W, m), rel=1e-4)
+    assert pt.powera_W == pytest.approx(pt.power_shaft_W, rel=1e-6)
     assert abs(pt.audit().residual_rel) < 1e-6

@@ -2,10 +2,12 @@
 SoC in [0, 1] and never drawn below the cut-off, battery current, voltage and power within
 their limits, shaft power at most the demand and powera, motor within its rating, regeneration
 within what the propeller gives, ICE and generator within their ratings, fuel never negative;
-and the power balance closes to 0.1 % on every step."""
+and the power balance closes to 0.1 % on every step. And powera is what the shaft gets when the
+demand exceeds it, engine start and lag included."""
 
 from __future__ import annotations
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -79,3 +81,32 @@ def test_limits_hold_and_balance_closes(step_checked, soc0, fuel0, segments):
             fuel_prev = s.fuel_kg
             assert s.flow_case in ("a", "b", "c", "d", "e", "f", "")
             assert 250.0 < s.battery_temp_K < 400.0
+
+
+@pytest.mark.parametrize("dt_s", [1 / 120, 0.05])
+def test_powera_is_what_the_shaft_gets_when_the_demand_exceeds_it(dt_s):
+    """From a stopped ICE (taxi on a full battery) to full demand: while the ICE starts (3 s)
+    and lags (tau 1.5 s), powera is what the shaft gets, within 5 kW (issue 19); and the ICE
+    holds its take-off power for its 5 minutes only, then its continuous power."""
+    pt = Powertrain(soc0_norm=0.95)
+    for _ in range(round(5.0 / dt_s)):
+        pt.step(dt_s, 8e3, 0.0, True)
+    assert pt.ice_mode == "off"
+    worst = 0.0
+    over_cont_s = 0.0
+    ip = pt.p.ice
+    seen_starting = False
+    for i in range(round(420.0 / dt_s)):
+        pt.step(dt_s, 200e3, 40.0, i * dt_s < 30.0)
+        seen_starting |= pt.ice_mode == "starting"
+        if pt.powera_W < 200e3:
+            worst = max(worst, abs(pt.powera_W - pt.power_shaft_W))
+        if pt.ice_power_W > ip.continuous_W * (1 + 1e-9):
+            over_cont_s += dt_s
+        assert pt.power_sustained_W <= pt.p.motor.continuous_W + 1e-6
+    assert seen_starting
+    assert worst < 5e3
+    assert over_cont_s <= ip.takeoff_time_s + dt_s
+    assert pt.ice_power_W == pytest.approx(ip.continuous_W, rel=1e-3)
+    # at the end the ICE is on its continuous power: powera is what can be sustained
+    assert pt.powera_W == pytest.approx(pt.power_sustained_W, rel=1e-3)
