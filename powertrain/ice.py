@@ -4,7 +4,7 @@ States: off -> starting (for `start_time_s`, idle fuel, no power) -> running. Ru
 brake power follows its target with a first-order lag, P' = P + (P_t - P)(1 - exp(-dt / tau)),
 the target held to the take-off power for at most `takeoff_time_s` above the continuous power
 (time counted while above it, given back 1:1 while below 90 % of it), to the continuous power
-after (`limit_W`; a power above the limit drops to it at once, as the governor can); 
+after (`limit_W`; a power above the limit drops to it at once, as the governor can);
 `reachable_W(dt)` is the most the next step can give (0 off or starting);
 stopping cuts the power at once. Fuel flow is max(idle flow, BSFC(load) P), BSFC interpolated
 linearly on the load grid; when the tank runs dry within a step, the step's power is scaled
@@ -27,16 +27,16 @@ MODE_NAMES = ("off", "starting", "running")
 class Ice:
     __slots__ = (
         "_a",
+        "_cont",
         "_dt",
         "_idle_kg_s",
         "_inv_rated",
         "_kgJ",
         "_lhv",
-        "_cont",
         "_n",
         "_over_s",
-        "_takeoff_s",
         "_rated",
+        "_takeoff_s",
         "failed",
         "fuel_burned_kg",
         "fuel_kg",
