@@ -21,8 +21,10 @@ from dataclasses import dataclass
 from aircraft.airfields import LJMB, Airfield
 from aircraft.autopilot import AutopilotGains
 from aircraft.model import KT_M_S, Aircraft
+from aircraft.plan import DEFAULT_PLAN
 
 FT_M = 0.3048
+DEFAULT_DT_S = 1.0 / 120.0
 FPM_M_S = FT_M / 60.0
 
 SEA_LEVEL = Airfield(
@@ -194,6 +196,132 @@ def measure() -> dict[str, float]:
         "cruise_tas": cruise_tas_m_s() / KT_M_S,
         "stall_cas": stall_cas_m_s() / KT_M_S,
     }
+
+
+def default_demand_W(phase: str, t_phase_s: float) -> float:
+    """The default mission's scripted demand (cosim/scenarios/default.toml) as shaft power."""
+    if phase == "takeoff":
+        return 200e3
+    if phase == "climb":
+        return 150e3
+    if phase == "cruise":
+        if t_phase_s < 300.0:
+            return 80e3
+        if t_phase_s < 420.0:
+            return 60e3
+        if t_phase_s < 780.0:
+            return 190e3
+        return 50e3
+    if phase == "descent":
+        return 10e3 if 60.0 <= t_phase_s < 70.0 else -30e3
+    return 30e3
+
+
+def fly_mission_with_powertrain(max_time_s: float = 2400.0) -> dict[str, float]:
+    """The default plan flown with the powertrain in the loop at the default mission's demands
+    and failures (ICE failed in cruise from 270 to 400 s, and again from 40 s into the descent):
+    what the ratings and the energy books show."""
+    from powertrain.model import Powertrain
+
+    ac = Aircraft(DEFAULT_PLAN)
+    pt = Powertrain()
+    bp = pt.p.battery
+    ip = pt.p.ice
+    dt = ac.dt_s
+    i_cont = bp.i_discharge_cont_cell_A
+    phase, t0 = ac.phase, 0.0
+    over_i_s = over_i_max_s = 0.0
+    over_ice_s = over_ice_max_s = 0.0
+    i_cell_max = 0.0
+    powera_gap_W = 0.0
+    regen_J = 0.0
+    while ac.t_s < max_time_s and not ac.completed:
+        if ac.phase != phase:
+            phase, t0 = ac.phase, ac.t_s
+        tp = ac.t_s - t0
+        if (phase == "cruise" and 270.0 <= tp < 400.0) or (phase == "descent" and tp >= 40.0):
+            pt.inject("ice")
+        elif "ice" in pt.failures:
+            pt.repair("ice")
+        demand = default_demand_W(phase, tp)
+        s = ac.sensors
+        pt.step(dt, demand, s.tas_m_s, s.on_ground)
+        shaft = pt.power_shaft_W
+        ac.step(shaft if shaft > 0.0 else 0.0, -shaft if shaft < 0.0 else 0.0)
+        regen_J += ac.regen_power_W * dt
+        bat = pt.battery
+        i_cell = bat.current_A / bat.n_p if bat.n_p else 0.0
+        i_cell_max = max(i_cell_max, i_cell)
+        over_i_s = over_i_s + dt if i_cell > i_cont * (1 + 1e-9) else 0.0
+        over_i_max_s = max(over_i_max_s, over_i_s)
+        over_ice_s = over_ice_s + dt if pt.ice_power_W > ip.continuous_W * (1 + 1e-9) else 0.0
+        over_ice_max_s = max(over_ice_max_s, over_ice_s)
+        if demand > pt.powera_W:
+            powera_gap_W = max(powera_gap_W, abs(pt.powera_W - shaft))
+    audit = pt.audit()
+    return {
+        "completed": float(ac.completed),
+        "time_s": ac.t_s,
+        "cell_current_max_A": i_cell_max,
+        "cell_over_continuous_max_s": over_i_max_s,
+        "ice_over_continuous_max_s": over_ice_max_s,
+        "powera_gap_max_W": powera_gap_W,
+        "soc_end_norm": pt.soc_norm,
+        "fuel_used_kg": pt.ice.fuel_burned_kg,
+        "shaft_out_kWh": audit.shaft_out_J / 3.6e6,
+        "shaft_regen_kWh": audit.shaft_regen_J / 3.6e6,
+        "battery_loss_kWh": audit.battery_loss_J / 3.6e6,
+        "motor_loss_kWh": audit.motor_loss_J / 3.6e6,
+        "audit_residual_rel": audit.residual_rel,
+        "aircraft_regen_kWh": regen_J / 3.6e6,
+    }
+
+
+def mission_figures(m: dict[str, float] | None = None) -> list:
+    """The default mission's ratings and energy figures (`cosim validate --only mission`)."""
+    from powertrain.params import PowertrainParams
+    from powertrain.validation import Figure
+
+    m = m if m is not None else fly_mission_with_powertrain()
+    pp = PowertrainParams()
+    src = "default plan and demands, powertrain in the loop (aircraft/validation.py)"
+    return [
+        Figure("mission", "completed", m["completed"], 1.0, "", src, m["completed"] - 1.0, "", 0.0),
+        Figure("mission", "cell current, maximum", m["cell_current_max_A"],
+               pp.battery.i_discharge_max_cell_A, "A", "LG M50 datasheet (peak = continuous)",
+               None, "", None, None, pp.battery.i_discharge_max_cell_A * (1 + 1e-9)),
+        Figure("mission", "cell current above its continuous rating, longest",
+               m["cell_over_continuous_max_s"], pp.battery.discharge_peak_time_s, "s",
+               "the peak time of BatteryParams", None, "", None, None,
+               pp.battery.discharge_peak_time_s),
+        Figure("mission", "ICE above its continuous power, longest", m["ice_over_continuous_max_s"],
+               pp.ice.takeoff_time_s, "s", "Rotax 915 iS: take-off power 5 min (+ one step)",
+               None, "", None, None, pp.ice.takeoff_time_s + DEFAULT_DT_S + 1e-9),
+        Figure("mission", "|powera - shaft| when the demand exceeds powera, max",
+               m["powera_gap_max_W"] / 1e3, 0.0, "kW", "issue 19: within 5 kW",
+               m["powera_gap_max_W"] / 1e3, "kW", 5.0),
+        Figure("mission", "energy audit relative residual", m["audit_residual_rel"], 0.0, "",
+               "sources = sinks", m["audit_residual_rel"], "", 1e-9),
+        Figure("mission", "shaft energy out", m["shaft_out_kWh"], None, "kWh", src),
+        Figure("mission", "shaft energy regenerated", m["shaft_regen_kWh"], None, "kWh", src),
+        Figure("mission", "battery losses", m["battery_loss_kWh"], None, "kWh", src),
+        Figure("mission", "motor + inverter losses", m["motor_loss_kWh"], None, "kWh", src),
+        Figure("mission", "final SoC", m["soc_end_norm"], None, "", src),
+        Figure("mission", "fuel used", m["fuel_used_kg"], None, "kg", src),
+    ]  # fmt: skip
+
+
+def figures(measured: dict[str, float] | None = None) -> list:
+    """The figures as `powertrain.validation.Figure`s (for `cosim validate`), each held to its
+    band."""
+    from powertrain.validation import Figure
+
+    m = measured if measured is not None else measure()
+    return [
+        Figure("aircraft", ref.name, m[key], ref.public, ref.unit, ref.source,
+               m[key] - ref.public, ref.unit, None, ref.low, ref.high)
+        for key, ref in REFERENCES.items()
+    ]  # fmt: skip
 
 
 def table(figures: dict[str, float]) -> str:

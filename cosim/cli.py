@@ -25,6 +25,7 @@ COMMANDS = [
     "experiment",
     "check_lever",
     "bench",
+    "validate",
 ]
 
 

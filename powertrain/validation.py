@@ -38,10 +38,19 @@ class Figure:
     error_unit: str = ""
     bound: float | None = None
     """|error| must stay within this (None: reported only)."""
+    low: float | None = None
+    high: float | None = None
+    """A band the model's figure must fall in (None: no such bound)."""
 
     @property
     def ok(self) -> bool:
-        return self.bound is None or (self.error is not None and abs(self.error) <= self.bound)
+        if self.bound is not None and not (
+            self.error is not None and abs(self.error) <= self.bound
+        ):
+            return False
+        if self.low is not None and not self.model >= self.low:
+            return False
+        return self.high is None or self.model <= self.high
 
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -190,14 +199,36 @@ def rating_figures(params: PowertrainParams | None = None) -> list[Figure]:
         Figure("pack", "maximum charge current", b.i_charge_max_cell_A * n_p, 3.395 * n_p, "A",
                "LG M50 datasheet 3.395 A a cell x cells in parallel", None),
         Figure("pack", "cells", b.cells, None, "", "assumption (no public HYPSTAIR battery size)"),
-        Figure("engine", "take-off power (5 min)", ice.rated_W / 1e3, None, "kW",
-               "assumption, Rotax 915 iS class"),
+        Figure("engine", "take-off power (5 min)", ice.rated_W / 1e3, 104.0, "kW",
+               "Rotax 915 iS operator's manual, 141 hp (rounded up to drive the generator)",
+               ice.rated_W / 1e3 - 104.0, "kW", 2.0),
+        Figure("engine", "maximum continuous power", ice.continuous_W / 1e3, 100.7, "kW",
+               "Rotax 915 iS operator's manual, 135 hp", ice.continuous_W / 1e3 - 100.7, "kW",
+               0.5),
+        Figure("engine", "generator DC power, continuous", ice.electrical_continuous_W / 1e3,
+               None, "kW", "continuous brake power x generator efficiency 0.95 (assumption)"),
         Figure("motor", "take-off power", m.takeoff_W / 1e3, 200.0, "kW",
                "HYPSTAIR press release 2016-02-09", m.takeoff_W / 1e3 - 200.0, "kW", 0.0),
         Figure("motor", "continuous power", m.continuous_W / 1e3, 150.0, "kW",
                "HYPSTAIR press release 2016-02-09", m.continuous_W / 1e3 - 150.0, "kW", 0.0),
     ]  # fmt: skip
+    figs += motor_figures(m)
     return figs
+
+
+def motor_figures(m: MotorParams) -> list[Figure]:
+    """Motor + inverter efficiency from the loss law (`powertrain/motor.py`)."""
+    from powertrain.motor import dc_from_shaft_W
+
+    out = []
+    for shaft_kW in (10.0, 50.0, 150.0, 200.0):
+        eta = 100.0 * shaft_kW * 1e3 / dc_from_shaft_W(shaft_kW * 1e3, m)
+        out.append(
+            Figure("motor", f"motor+inverter efficiency at {shaft_kW:g} kW", eta, None, "%",
+                   "loss law P0 + k1 P + k2 P^2 (Larminie & Lowry's loss model; coefficients "
+                   "assumed)")
+        )  # fmt: skip
+    return out
 
 
 def figures(params: PowertrainParams | None = None) -> list[Figure]:
