@@ -5,10 +5,13 @@ JSBSim FGFDMExec (banner off, no output files, no sockets), puts it at the start
 take-off runway and flies the plan. Each `step(shaft_power_W, regen_power_W)` is one JSBSim step:
 
 - the motor: JSBSim's electric engine gives throttle x rating at the shaft, instantly, and its
-  torque is P / omega, which is unbounded near 0 rpm. Here the shaft power is limited to what a
-  real motor gives: P <= T_max x max(omega, 1 rad/s) (a torque limit), P <= the take-off
-  rating; the throttle is then P / rating. Rating, torque and the regeneration cut-off are the
-  powertrain's `MotorParams` (`powertrain/params.py`), the one definition of the motor. `shaft_power_W` after the step is what was applied.
+  torque is P / omega, which is unbounded near 0 rpm. The model's own flight control (its
+  "Motor" channel, so that plain JSBSim flies it sanely) limits the throttle to what a real
+  motor gives: P <= T_max x max(omega, 1 rad/s) (a torque limit), P <= the take-off rating.
+  Here the throttle command is P / rating and `shaft_power_W` reads back what the XML applied.
+  Rating, torque and the regeneration cut-off are the powertrain's `MotorParams`
+  (`powertrain/params.py`), the one definition of the motor, written into the model's
+  properties at load. `shaft_power_W` after the step is what was applied.
 - regeneration: a negative shaft power (or `regen_power_W`) is taken from the airflow by the
   windmilling propeller: a drag force F = P_regen / V along the wind, through JSBSim's
   `<external_reactions>` (property aircraft/regen-power-W), with the motor's throttle at zero.
@@ -135,6 +138,8 @@ class Aircraft:
         fdm["ic/w-fps"] = 0.0
         if not fdm.run_ic():
             raise UserError("aircraft: JSBSim rejected the initial conditions (run_ic failed)")
+        fdm["aircraft/motor-rating-W"] = self.motor.takeoff_W
+        fdm["aircraft/motor-max-torque-N_m"] = self.motor.max_torque_N_m
         fdm["propulsion/engine/set-running"] = 1
         fdm["fcs/advance-cmd-norm"] = 1.0  # governor at its maximum rpm
         fdm["fcs/throttle-cmd-norm"] = 0.0
@@ -182,6 +187,7 @@ class Aircraft:
             "wow2": "gear/unit[2]/WOW",
             "wow_structure": tuple(f"contact/unit[{i}]/WOW" for i in range(3, 7)),
             "throttle": "fcs/throttle-cmd-norm",
+            "throttle_pos": "fcs/throttle-pos-norm",
             "regen": "aircraft/regen-power-W",
             "elevator": "fcs/elevator-cmd-norm",
             "aileron": "fcs/aileron-cmd-norm",
@@ -212,6 +218,7 @@ class Aircraft:
         )  # fmt: skip
         self._get_rpm = n["rpm"].get_double_value
         self._set_throttle = n["throttle"].set_double_value
+        self._get_throttle_pos = n["throttle_pos"].get_double_value
         self._set_regen = n["regen"].set_double_value
         self._get_structure = tuple(x.get_double_value for x in self._structure)
         af = self.airfield
@@ -280,23 +287,23 @@ class Aircraft:
                 regen = -p
             p = 0.0
         m = self.motor
-        omega = self._get_rpm() * (2.0 * math.pi / 60.0)
-        p_max = m.max_torque_N_m * (1.0 if omega < 1.0 else omega)  # max(omega, 1.0)
-        if not p_max < m.takeoff_W:  # min(rating, p_max)
-            p_max = m.takeoff_W
-        self.torque_limited = p > p_max
-        if p > p_max:
-            p = p_max
+        rating = m.takeoff_W
+        if p > rating:
+            p = rating
         s = self._sensors
         if s.tas_m_s < m.regen_min_tas_m_s:
             regen = 0.0
-        self.shaft_power_W = p
         self.regen_power_W = regen
-        self._set_throttle(p / m.takeoff_W)
+        cmd = p / rating
+        self._set_throttle(cmd)
         self._set_regen(regen)
         self._apply(self.autopilot.update(s, self.dt_s))
         if not self.fdm.run():
             raise UserError("aircraft: JSBSim stopped the simulation")
+        # what the model's torque limit (its Motor channel) let through
+        pos = self._get_throttle_pos()
+        self.torque_limited = pos < cmd - 1e-12
+        self.shaft_power_W = pos * rating
         self._steps += 1
         self._read()
         if not self.crashed and self._sensors.agl_m < 6.0:  # only near the ground

@@ -155,6 +155,45 @@
   <flight_control name="panthera_fcs">
     <!-- Set by aircraft/model.py every step: the power regenerated at the shaft. -->
     <property value="0">aircraft/regen-power-W</property>
+    <!-- The motor's limits, here so that plain JSBSim flies the model sanely; aircraft/model.py
+         sets them from powertrain.params.MotorParams (the one definition of the motor):
+         the take-off rating (200 kW, HYPSTAIR) and the peak torque (900 N m, an estimate). -->
+    <property value="200000">aircraft/motor-rating-W</property>
+    <property value="900">aircraft/motor-max-torque-N_m</property>
+    <channel name="Motor">
+      <!-- power limit of a torque-limited motor: T_max max(omega, 1 rad/s) / rating, at most 1
+           (JSBSim's electric engine alone gives throttle x rating at any rpm: an unbounded
+           torque P / omega near 0 rpm, which flipped the aircraft on its gear) -->
+      <fcs_function name="fcs/motor-power-limit-norm">
+        <function>
+          <min>
+            <value>1.0</value>
+            <quotient>
+              <product>
+                <property>aircraft/motor-max-torque-N_m</property>
+                <max>
+                  <value>1.0</value>
+                  <product>
+                    <property>propulsion/engine/propeller-rpm</property>
+                    <value>0.104719755</value>
+                  </product>
+                </max>
+              </product>
+              <property>aircraft/motor-rating-W</property>
+            </quotient>
+          </min>
+        </function>
+      </fcs_function>
+      <fcs_function name="fcs/motor-throttle-limited">
+        <function>
+          <min>
+            <property>fcs/throttle-cmd-norm</property>
+            <property>fcs/motor-power-limit-norm</property>
+          </min>
+        </function>
+        <output>fcs/throttle-pos-norm</output>
+      </fcs_function>
+    </channel>
     <channel name="Pitch">
       <summer name="fcs/pitch-trim-sum">
         <input>fcs/elevator-cmd-norm</input>
