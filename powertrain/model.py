@@ -36,8 +36,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from cosim.errors import UserError, require
-from cosim.messages import PowertrainState
+from cosim.contracts.errors import UserError, require
+from cosim.contracts.messages import PowertrainState
 from powertrain.battery import Battery
 from powertrain.ice import OFF, Ice
 from powertrain.motor import dc_from_shaft_W, shaft_from_dc_W

@@ -14,7 +14,7 @@ import argparse
 import json
 import sys
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 
 GROUPS = ("cell", "pack", "engine", "motor", "aircraft", "mission")
 
