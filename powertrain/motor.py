@@ -2,9 +2,9 @@
 
 The loss law, defined here once (the powertrain's DC bus, its power available and the lever's
 cue borders all call it): loss = P0 + k1 |P| + k2 P^2 while the drive is active (P != 0),
-nothing when it is off (P == 0). This is the loss model of Larminie & Lowry (Electric Vehicle
-Technology Explained, 2nd ed. 2012, sec. 7.x: copper k_c T^2, iron k_i w, windage k_w w^3 and
-a constant C) at the governed propeller speed: with w constant the iron, windage and constant
+nothing when it is off (P == 0). This is the motor loss model of Larminie & Lowry (Electric
+Vehicle Technology Explained, Wiley, 2nd ed. 2012, ch. 7 on electric machines' efficiency:
+copper k_c T^2, iron k_i w, windage k_w w^3 and a constant C) at the governed propeller speed: with w constant the iron, windage and constant
 terms are the no-load loss P0, the copper loss k_c T^2 is k2 P^2, and the inverter's
 conduction and switching losses, proportional to the current, are k1 |P|. Motoring, the DC
 input is P + loss(P); regenerating (P < 0), the DC output is |P| - loss(|P|), so a small
