@@ -21,7 +21,13 @@ stable form i = 2P / (E + sqrt(E^2 - 4 R P)); v1 ends the step at v1_0 a + R1 i 
 coulomb counting. Because the RC pair is solved exactly, the energy the step books into it
 (i times the mean v1, times dt) equals its resistor's heat plus the change of its capacitor's
 energy, and the chemical energy a step books equals the change of the stored energy (the OCV
-integral), so the energy audit closes to rounding, but for steps that cross a table point.
+integral), so the energy audit closes to rounding. A step that crosses a point of the table is
+solved on the segment it ends in: the mean OCV over the step is then that segment's line plus a
+constant (the integral, from the table point back to the step's start, of the difference
+between the two segments), so the step is still a quadratic in the current and stays exact.
+Each step also books its own change of the stored energy (`stored_drop_J`: chemical energy
+less the capacitors' gain), from the step's own figures rather than as the difference of two
+~80 MJ totals, so the audit's residual is the rounding of the steps, not of the store.
 
 Limits (`limits(dt)` -> the discharge and charge powers the pack can take this step): the
 current ratings (the peak discharge current while its budget (peak - continuous) x peak time
@@ -84,6 +90,38 @@ def cell_energy_V(soc_norm: float) -> float:
     return _OCV_INTEGRAL[i] + (t[i] * f + 0.5 * (t[i + 1] - t[i]) * f * f) / n
 
 
+def _segment(soc_norm: float, n: int) -> int:
+    """The table segment a SoC lies on (the one above at a table point; clamped to the table)."""
+    s = soc_norm * n
+    if s <= 0.0:
+        return 0
+    if s >= n:
+        return n - 1
+    return int(s)
+
+
+def _offset(t: tuple[float, ...], n: int, soc0: float, j0: int, j: int) -> float:
+    """Integral from segment j's nearest table point to soc0 of (OCV - segment j's line), V.
+
+    The segments between are each a straight line, so each piece is its length times the
+    difference at its middle: figures of the size of the step, not of the store.
+    """
+    step = 1 if j0 > j else -1
+    knot = (j + 1) / n if step == 1 else j / n
+    dj = t[j + 1] - t[j]
+    total = 0.0
+    lo = knot
+    for k in range(j + step, j0 + step, step):
+        end = (k + 1) / n if step == 1 else k / n
+        hi = soc0 if k == j0 else end
+        mid = 0.5 * (lo + hi)
+        # segment k's line less segment j's line at mid (both lines through their own points)
+        diff = (t[k] - t[j]) + (t[k + 1] - t[k]) * (mid * n - k) - dj * (mid * n - j)
+        total += (hi - lo) * diff
+        lo = hi
+    return total
+
+
 class Battery:
     """The pack's state and its step; plain floats, no allocation in `step`."""
 
@@ -95,13 +133,17 @@ class Battery:
         "_c1_F",
         "_c2",
         "_cool",
+        "_dt",
         "_e",
         "_fsoc",
         "_fsoc_n",
+        "_g1",
         "_i_chg",
         "_i_cont",
         "_i_dis",
         "_inv_mc",
+        "_j0",
+        "_k_s",
         "_ocv",
         "_p_chg",
         "_p_dis",
@@ -110,7 +152,11 @@ class Battery:
         "_r0_ref",
         "_r1_ref",
         "_r_eff",
+        "_r_lin",
         "_r_ocv",
+        "_s_hi",
+        "_s_lo",
+        "_sn",
         "_soc_min",
         "_t_d0",
         "_t_d1",
@@ -132,6 +178,7 @@ class Battery:
         "r0_ohm",
         "r1_ohm",
         "soc_norm",
+        "stored_drop_J",
         "strings",
         "temp_K",
         "v1_V",
@@ -149,6 +196,8 @@ class Battery:
         self._a1 = 0.0
         self._c1 = 0.0
         self._c2 = 0.0
+        self._g1 = 1.0
+        self._dt = 1.0
         self._fsoc = p.resistance_soc_factor
         self._fsoc_n = len(p.resistance_soc_factor) - 1
         self._arr = p.resistance_activation_K
@@ -164,11 +213,15 @@ class Battery:
         self._cool = p.cooling_W_K
         self._amb = p.ambient_K
         self._r_eff = 0.0
+        self._r_lin = 0.0
+        self._j0 = 0
+        self._s_lo = self._s_hi = self._sn = self._k_s = 0.0
         self._r_ocv = 0.0
         self.current_A = 0.0
         self.power_W = 0.0
         self.heat_W = 0.0
         self.chem_power_W = 0.0
+        self.stored_drop_J = 0.0
         self._e = 0.0
         self.dis_max_W = 0.0
         self.chg_max_W = 0.0
@@ -260,14 +313,22 @@ class Battery:
         if s <= 0.0:
             ocv = t[0]
             slope = (t[1] - t[0]) * n
+            j = 0
         elif s >= n:
             ocv = t[n]
             slope = (t[n] - t[n - 1]) * n
+            j = n - 1
         else:
-            i = int(s)
+            j = i = int(s)
             d = t[i + 1] - t[i]
             ocv = t[i] + d * (s - i)
             slope = d * n
+        # the step stays on segment j while soc n, after it, is within [lo, hi)
+        self._j0 = j
+        self._s_lo = j if j > 0 else -math.inf
+        self._s_hi = j + 1 if j < n - 1 else math.inf
+        self._sn = s
+        self._k_s = dt_s * n / self.q_As
         ocv_pack = self.n_s * ocv
         self.ocv_pack_V = ocv_pack
         # the OCV at the step's mid-SoC, OCV_0 - slope i dt / (2 Q): a resistance-like term
@@ -295,10 +356,12 @@ class Battery:
         self._a1 = a
         self._c1 = c1 = tau * (1.0 - a)
         self._c2 = 0.5 * tau * (1.0 - a * a)
-        g = c1 / dt_s
+        self._g1 = g = c1 / dt_s
+        self._dt = dt_s
         e = ocv_pack - g * self.v1_V
         self._e = e
-        r = r0 + r1 * (1.0 - g) + r_ocv
+        self._r_lin = r_lin = r0 + r1 * (1.0 - g)
+        r = r_lin + r_ocv
         self._r_eff = r
         temp = self.temp_K
         if temp <= self._t_d0:
@@ -316,7 +379,11 @@ class Battery:
         if i_soc < i_max:
             i_max = i_soc
         if i_max > 0.0:
-            pw = i_max * (e - r * i_max)
+            # the step's own model, across a table point too
+            if self._s_lo <= self._sn - i_max * self._k_s < self._s_hi:
+                pw = i_max * (e - r * i_max)
+            else:
+                pw = self.power_for_current_W(i_max)
             self.dis_max_W = pw if pw < self._p_dis else self._p_dis
         else:
             self.dis_max_W = 0.0
@@ -329,14 +396,38 @@ class Battery:
         if i_soc < i_max:
             i_max = i_soc
         if i_max > 0.0:
-            pw = i_max * (e + r * i_max)
+            if self._s_lo <= self._sn + i_max * self._k_s < self._s_hi:
+                pw = i_max * (e + r * i_max)
+            else:
+                pw = -self.power_for_current_W(-i_max)
             self.chg_max_W = pw if pw < self._p_chg else self._p_chg
         else:
             self.chg_max_W = 0.0
 
+    def _segment_line(self, j: int, j0: int, dt_s: float) -> tuple[float, float, float]:
+        """A step from segment j0 that ends on segment j: the pack OCV of segment j's line at the
+        step's start, its resistance-like term and the constant chemical power (module docstring).
+        """
+        t = self._ocv
+        n = self._tab_n
+        ns = self.n_s
+        soc0 = self.soc_norm
+        d = t[j + 1] - t[j]
+        ocv_pack = ns * (t[j] + d * (soc0 * n - j))
+        r_ocv = ns * d * n * dt_s / (2.0 * self.q_As)
+        c = ns * self.q_As * _offset(t, n, soc0, j0, j) / dt_s
+        return ocv_pack, r_ocv, c
+
     def power_for_current_W(self, current_A: float) -> float:
-        """Terminal power at a pack current this step (after `limits`): i (E - R i)."""
-        return current_A * (self._e - self._r_eff * current_A)
+        """Terminal power at a pack current this step (after `limits`): i (E - R i), plus the
+        constant of the segment the step ends on when it crosses a table point."""
+        s1 = self._sn - current_A * self._k_s
+        if self._s_lo <= s1 < self._s_hi:
+            return current_A * (self._e - self._r_eff * current_A)
+        j = _segment(s1 / self._tab_n, self._tab_n)
+        ocv_pack, r_ocv, c = self._segment_line(j, self._j0, self._dt)
+        e = ocv_pack - self._g1 * self.v1_V
+        return c + current_A * (e - (self._r_lin + r_ocv) * current_A)
 
     def step(self, power_W: float, dt_s: float) -> None:
         """Draw `power_W` at the terminals (+ discharge) for dt_s; call `limits(dt_s)` first.
@@ -348,6 +439,7 @@ class Battery:
             self.power_W = 0.0
             self.heat_W = 0.0
             self.chem_power_W = 0.0
+            self.stored_drop_J = 0.0
             self.voltage_V = 0.0
             return
         e = self._e
@@ -356,21 +448,52 @@ class Battery:
         if disc < 0.0:  # beyond the maximum-power point: cannot happen within the limits
             disc = 0.0
         i = 2.0 * power_W / (e + math.sqrt(disc))
+        soc0 = self.soc_norm
+        q = self.q_As
+        ocv_pack = self.ocv_pack_V
+        r_ocv = self._r_ocv
+        c = 0.0
+        s1 = self._sn - i * self._k_s
+        if not self._s_lo <= s1 < self._s_hi:
+            n = self._tab_n
+            j0 = self._j0
+            j1 = _segment(s1 / n, n)
+        else:
+            j0 = j1 = 0
+        # a step across a table point: solve it on the segment it ends in (module docstring);
+        # one more segment a pass, and a root on segment j means the step ends there
+        passes = 0
+        while j1 != j0 and passes < 8:
+            passes += 1
+            j = j1
+            ocv_pack, r_ocv, c = self._segment_line(j, j0, dt_s)
+            e = ocv_pack - self._g1 * self.v1_V
+            r = self._r_lin + r_ocv
+            pc = power_W - c
+            disc = e * e - 4.0 * r * pc
+            if disc < 0.0:
+                disc = 0.0
+            i = 2.0 * pc / (e + math.sqrt(disc))
+            j1 = _segment(soc0 - i * dt_s / q, n)
+            if (j1 - j) * (j - j0) <= 0:  # ends on segment j (or back towards the start)
+                break
         v0 = self.v1_V
         r0 = self.r0_ohm
         r1 = self.r1_ohm
         a = self._a1
         self.current_A = i
         self.power_W = power_W
-        self.voltage_V = e - r * i
-        self.chem_power_W = (self.ocv_pack_V - self._r_ocv * i) * i
+        self.voltage_V = e - r * i + (c / i if c != 0.0 else 0.0)
+        self.chem_power_W = chem = c + (ocv_pack - r_ocv * i) * i
         # exact heat of R0 and R1 over the step (v1 exponential towards R1 i)
         v_inf = r1 * i
         d0 = v0 - v_inf
         int_v1sq = v_inf * v_inf * dt_s + 2.0 * v_inf * d0 * self._c1 + d0 * d0 * self._c2
         self.heat_W = heat = r0 * i * i + int_v1sq / (r1 * dt_s)
-        self.v1_V = v_inf + d0 * a
-        soc = self.soc_norm - i * dt_s / self.q_As
+        self.v1_V = v1 = v_inf + d0 * a
+        # the step's drop of the stored energy: chemical energy out less the capacitors' gain
+        self.stored_drop_J = chem * dt_s - 0.5 * self._c1_F * (v1 - v0) * (v1 + v0)
+        soc = soc0 - i * dt_s / q
         if soc < 0.0:
             soc = 0.0
         elif soc > 1.0:

@@ -92,6 +92,7 @@ class Powertrain:
         "_b_regen",
         "_b_shaft_net",
         "_b_shaft_out",
+        "_b_stored",
         "_bat",
         "_derate",
         "_eps",
@@ -104,7 +105,6 @@ class Powertrain:
         "_isolated_J",
         "_motor",
         "_overload_J",
-        "_stored0_J",
         "_strategy",
         "_windmill_k",
         "battery_power_W",
@@ -173,10 +173,9 @@ class Powertrain:
         self._windmill_k = m.windmill_cp * 0.5 * m.air_density_kg_m3 * m.disc_area_m2
         self._overload_J = 0.0
         self._isolated_J = 0.0
-        self._stored0_J = self._bat.stored_J()
         self._b_shaft_net = self._b_shaft_out = self._b_regen = self._b_fuel = 0.0
         self._b_ice_loss = self._b_gen_loss = self._b_motor_loss = self._b_bat_loss = 0.0
-        self._b_gen_out = self._b_bat_out = 0.0
+        self._b_gen_out = self._b_bat_out = self._b_stored = 0.0
         self.steps = 0
         self.time_s = 0.0
         self.powerd_W = 0.0
@@ -336,7 +335,10 @@ class Powertrain:
         )
 
     def audit(self) -> EnergyAudit:
-        stored_drop = self._stored0_J - self._bat.stored_J() - self._isolated_J
+        # booked step by step (Battery.stored_drop_J): equal to the drop of the OCV integral and
+        # the capacitors' energy (less what a disconnected string took away) to the rounding of
+        # the ~80 MJ store, but without it, so the residual is the rounding of the steps alone
+        stored_drop = self._b_stored
         sources = self._b_fuel + stored_drop
         losses = self._b_ice_loss + self._b_gen_loss + self._b_motor_loss + self._b_bat_loss
         residual = sources - (self._b_shaft_net + losses)
@@ -503,6 +505,7 @@ class Powertrain:
         self._b_gen_out += gen * dt_s
         self._b_motor_loss += (mdc - shaft) * dt_s
         self._b_bat_loss += bat.heat_W * dt_s
+        self._b_stored += bat.stored_drop_J
         self._b_bat_out += b * dt_s
         self._b_shaft_net += shaft * dt_s
         if shaft >= 0.0:

@@ -1,5 +1,6 @@
 """The energy audit of a whole mission closes (fuel + battery = shaft + losses, to 1e-9), with
-and without failures; every loss is positive; the fuel booked is the fuel burned; a run is
+and without failures; the battery's drop booked step by step is the drop of its stored energy
+(the OCV integral and the capacitors), independently recomputed; every loss is positive; the fuel booked is the fuel burned; a run is
 deterministic and nearly independent of the step size; the state message is complete and valid."""
 
 from __future__ import annotations
@@ -59,15 +60,27 @@ def test_mission_audit_closes():
     assert {"a", "c", "d"} <= cases
 
 
+def test_booked_battery_drop_is_the_stored_energy_drop():
+    pt = Powertrain()
+    e0 = pt.battery.stored_J()
+    fly(pt)
+    a = pt.audit()
+    # a mission crosses hundreds of points of the OCV table; the steps' drops add up to the drop
+    # of the OCV integral to the rounding of the store (~95 MJ) and of ~1e5 summed steps
+    drop = e0 - pt.battery.stored_J()
+    assert a.battery_stored_drop_J == pytest.approx(drop, rel=1e-10)
+    assert abs(a.residual_J) < 1e-12 * (a.fuel_J + abs(a.battery_stored_drop_J)) * pt.steps
+
+
 def test_audit_closes_with_failures():
     pt = Powertrain()
     fly(pt, failures_at={3: "battery_string", 4: "ice", 5: "motor_derate"})
     a = pt.audit()
     assert a.isolated_J > 0.0
-    assert abs(a.residual_rel) < 1e-5
+    assert abs(a.residual_rel) < 1e-9
     pt.repair("battery_string")
     a2 = pt.audit()
-    assert abs(a2.residual_rel) < 1e-5
+    assert abs(a2.residual_rel) < 1e-9
 
 
 def test_deterministic():

@@ -1,13 +1,16 @@
 """Battery pack against analytic solutions: coulomb counting under a constant current, the RC
 pair's step response exp(-t/tau), the terminal voltage, the heating of the lumped thermal mass,
-the stored-energy integral, the resistance's SoC table and Arrhenius law, and the limits
-(voltage window, current ratings with the peak budget, power, SoC window)."""
+the stored-energy integral, a step across points of the OCV table booking exactly the OCV
+integral, the resistance's SoC table and Arrhenius law, and the limits (voltage window, current
+ratings with the peak budget, power, SoC window)."""
 
 from __future__ import annotations
 
 import math
 
 import pytest
+from hypothesis import example, given, settings
+from hypothesis import strategies as st
 
 from powertrain.battery import Battery, cell_energy_V, cell_ocv_V
 from powertrain.ocv import cell_ocv_V as chen_ocv_V
@@ -238,3 +241,75 @@ def test_peak_current_budget():
         t += dt
     assert t == pytest.approx(p.discharge_peak_time_s, abs=dt + 1e-9)
     assert bat.dis_max_W == pytest.approx(bat.power_for_current_W(7.28 * n_p))
+
+
+def _chemical_J(bat: Battery, soc0: float, soc1: float) -> float:
+    """The OCV integral between two SoCs, pack level (independent of the step's own figures)."""
+    return (cell_energy_V(soc0) - cell_energy_V(soc1)) * bat.q_As * bat.n_s
+
+
+N_TABLE = 500  # segments of the OCV table (powertrain/data)
+
+
+@pytest.mark.parametrize(
+    ("soc0", "frac", "dt_s"),
+    [
+        (0.5, 0.9, 0.05),  # discharging from a table point (the case that broke the old audit)
+        (0.5 - 1e-9, -0.9, 0.05),  # charging up across it
+        # across one table point (1 s at the M50's 1.45 C / 0.7 C moves 0.19 / 0.09 of a segment)
+        (0.5 + 0.1 / N_TABLE, 0.95, 1.0),
+        (0.5 - 0.05 / N_TABLE, -0.95, 1.0),
+        (0.5 + 0.3 / N_TABLE, 0.95, 10.0),  # across several in one step
+        (0.21, 0.9, 10.0),
+        (0.97, -0.9, 10.0),
+    ],
+)
+def test_step_across_table_points_books_the_ocv_integral(soc0, frac, dt_s):
+    p = BatteryParams()
+    bat = Battery(p, soc0)
+    bat.limits(dt_s)
+    power = frac * (bat.dis_max_W if frac > 0 else bat.chg_max_W)
+    s0 = bat.soc_norm
+    v0 = bat.v1_V
+    bat.step(power, dt_s)
+    lo, hi = sorted((s0 * N_TABLE, bat.soc_norm * N_TABLE))
+    assert math.ceil(lo) <= math.floor(hi) and lo < hi  # a table point lies on the way
+    chem = _chemical_J(bat, s0, bat.soc_norm)
+    # the chemical energy the step books is the OCV integral over the SoC it moved (the
+    # reference, a difference of two integrals from SoC 0, carries the store's rounding)
+    store = bat.stored_J()
+    assert bat.chem_power_W * dt_s == pytest.approx(chem, rel=1e-12, abs=1e-14 * store)
+    # terminal energy + the resistors' heat + the capacitors' gain = the chemical energy
+    c1 = p.tau1_s / (p.cells_series * p.r1_cell_ohm / bat.n_p)  # fixed (tau follows R1)
+    d_cap = 0.5 * c1 * (bat.v1_V**2 - v0**2)
+    assert (power + bat.heat_W) * dt_s + d_cap == pytest.approx(chem, rel=1e-12, abs=1e-14 * store)
+    assert bat.stored_drop_J == pytest.approx(chem - d_cap, rel=1e-12, abs=1e-14 * store)
+    # the terminal power is the one asked for, and power_for_current_W agrees with the step
+    assert bat.voltage_V * bat.current_A == pytest.approx(power, rel=1e-12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    soc0=st.floats(min_value=0.0, max_value=1.0),
+    frac=st.floats(min_value=-1.0, max_value=1.0),
+    dt_s=st.sampled_from((1 / 1000, 1 / 120, 0.05, 1.0, 10.0)),
+    steps=st.integers(min_value=1, max_value=20),
+)
+@example(soc0=0.5, frac=0.14, dt_s=0.05, steps=3)
+def test_stored_drop_booked_by_steps_is_the_stored_energy_drop(soc0, frac, dt_s, steps):
+    """Whatever the SoC and power, the drops the steps book add up to the drop of the OCV
+    integral and the capacitors' energy (to the rounding of the ~95 MJ store, 1e-14 of it; the
+    1e-12 J floor is for subnormal powers)."""
+    p = BatteryParams()
+    bat = Battery(p, soc0)
+    e0 = bat.stored_J()
+    booked = 0.0
+    moved = 0.0
+    for _ in range(steps):
+        bat.limits(dt_s)
+        power = frac * (bat.dis_max_W if frac > 0 else bat.chg_max_W)
+        bat.step(power, dt_s)
+        booked += bat.stored_drop_J
+        moved += abs(bat.stored_drop_J)
+        assert (power + bat.heat_W) * dt_s == pytest.approx(bat.stored_drop_J, rel=1e-12, abs=1e-9)
+    assert abs((e0 - bat.stored_J()) - booked) <= 1e-14 * e0 + 1e-12 * moved + 1e-12

@@ -5,7 +5,7 @@ replacing it through the EnergyStrategy interface."""
 from __future__ import annotations
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from powertrain.model import Powertrain
@@ -174,8 +174,21 @@ _any_float = st.floats(min_value=-1e6, max_value=1e6) | st.just(float("nan"))
     powerd=st.floats(min_value=-60e3, max_value=250e3),
     soc0=st.floats(min_value=0.0, max_value=1.0),
 )
+# issue 14: a discharge from a point of the OCV table (SoC 0.5) was booked on the wrong segment
+@example(
+    outputs=[
+        (False, float("nan"), 0.0),
+        (False, float("nan"), 0.0),
+        (False, float("nan"), 19646.0),
+    ],
+    powerd=19646.0,
+    soc0=0.5,
+)
+# found with --hypothesis-seed=25: subnormal flows, whose rounding is not relative (the 1e-12 J floor)
+@example(outputs=[(False, float("nan"), -2.225073858507e-311)], powerd=0.0, soc0=0.0)
 def test_any_strategy_output_stays_within_the_physics(outputs, powerd, soc0):
-    """Whatever a (faulty) strategy returns, NaN included, the model keeps every limit."""
+    """Whatever a (faulty) strategy returns, NaN included, the model keeps every limit and the
+    energy audit closes to the rounding of its steps."""
 
     class Scripted:
         def __init__(self) -> None:
@@ -201,6 +214,17 @@ def test_any_strategy_output_stays_within_the_physics(outputs, powerd, soc0):
         assert abs(s.generator_power_W + s.battery_power_W - s.motor_power_W) < 1e-6
         assert 0.0 <= s.soc_norm <= 1.0
     a = pt.audit()
-    # to rounding: the stored energy (~80 MJ, from the OCV integral) differenced over a short run
-    # carries ~1e-6 J of rounding, so the band is 1e-5 J (1e-13 of the store) plus 1e-9 of the flows
-    assert abs(a.residual_J) < 1e-5 + 1e-9 * (a.fuel_J + abs(a.battery_stored_drop_J))
+    # every flow is booked step by step (the stored energy too), so the residual is the rounding
+    # of the steps: a few ulps of each step's flows, summed over the steps (float64 eps 2.2e-16),
+    # and 1e-12 J for subnormal flows (below 2.2e-308 rounding is absolute, not relative)
+    moved = (
+        a.fuel_J
+        + abs(a.battery_stored_drop_J)
+        + a.shaft_out_J
+        + a.shaft_regen_J
+        + a.ice_loss_J
+        + a.generator_loss_J
+        + a.motor_loss_J
+        + a.battery_loss_J
+    )
+    assert abs(a.residual_J) <= 8 * 2.2e-16 * pt.steps * moved + 1e-12
