@@ -44,10 +44,15 @@ class BatteryParams:
     (LG Chem INR21700 M50 product specification): 7.28 A (1.45 C) continuous discharge, 3.395 A
     (0.7 C) maximum charge; the datasheet gives no pulse rating, so the peak equals the
     continuous rating unless overridden.
-    Pack: 180s x 4p x 2 strings = 1440 cells (assumption: no public HYPSTAIR battery size),
-    26.9 kWh nominal (3.63 V x 41.2 Ah x 180), 450-756 V. At the M50's ratings it gives about
-    38 kW continuous and takes about 18 kW of charge: an energy cell; a pack of M50s that gave
-    the ~100 kW take-off assist would need about 4,200 cells (~290 kg).
+    Pack: 180s x 12p x 2 strings = 4320 cells, sized from the cell's ratings: the fewest cells in
+    parallel whose 1.45 C continuous current still gives, at the "low" threshold (SoC 0.3), the
+    battery's share of the default mission's 190 kW high-power cruise (106.4 kW: ~202 kW at the
+    motor's DC side less the generator at the ICE's continuous rating): 107 kW there, 110 kW
+    (the take-off limit `p_discharge_max_W`) above SoC ~0.42; 11p gives 98 kW at 0.3, 4p ~36.
+    82.9 kWh (OCV integral; 80.8 kWh at the 3.63 V nominal), 450-756 V, 298 kg of cells
+    (4320 x 69 g), before modules, BMS and cooling (not in the JSBSim mass). It takes 54-60 kW
+    of charge at 0.7 C. The series count and the string split are assumptions (no public
+    HYPSTAIR battery size).
     """
 
     cell_capacity_Ah: float = 5.1532
@@ -55,8 +60,9 @@ class BatteryParams:
     stoichiometry of Chen2020 (the datasheet's nominal is 5.0 Ah, 4.85 Ah minimum)."""
     cells_series: int = 180
     """Assumption: 180 in series, 653 V nominal, a ~600-700 V drive bus."""
-    cells_parallel: int = 4
-    """Cells in parallel in each string (assumption)."""
+    cells_parallel: int = 12
+    """Cells in parallel in each string: the fewest that carry the mission's ~106 kW battery share
+    at 1.45 C down to SoC 0.3 (see the class docstring)."""
     strings: int = 2
     """Independent strings, each with its own contactor: a lost string leaves the other (assumption)."""
     r0_cell_ohm: float = 0.02488
@@ -117,8 +123,9 @@ class BatteryParams:
     """LG M50 mass, ~69 g (datasheet); the pack's thermal mass counts the cells only."""
     cell_cp_J_kgK: float = 1000.0
     """Specific heat of a Li-ion cell, ~0.9-1.1 kJ/(kg K) (typical measured values; assumption)."""
-    cooling_W_K: float = 150.0
-    """Pack-to-coolant thermal conductance, forced air or liquid plate (assumption)."""
+    cooling_W_K: float = 450.0
+    """Pack-to-coolant thermal conductance, forced air or liquid plate (assumption: 0.104 W/K a
+    cell, 150 W/K for the earlier 1440 cells, scaled with the cell count)."""
     ambient_K: float = 298.15
     """Ambient and initial pack temperature (assumption: 25 degC)."""
     derate_start_K: float = 318.15

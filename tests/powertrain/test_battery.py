@@ -140,15 +140,16 @@ def test_voltage_window_limits_the_current():
 
 def test_current_and_power_limits():
     p = BatteryParams()
+    i_lim = p.i_discharge_cont_cell_A * p.cells_parallel * p.strings
+    # the pack is sized so the power limit binds on a charged pack ...
     bat = Battery(p, 1.0)
     bat.limits(0.01)
-    i_lim = p.i_discharge_cont_cell_A * p.cells_parallel * p.strings
-    # the M50's continuous rating binds before the pack's power limit
-    assert bat.dis_max_W == pytest.approx(bat.power_for_current_W(i_lim))
-    assert bat.dis_max_W < p.p_discharge_max_W
-    bat = Battery(BatteryParams(i_discharge_cont_cell_A=40.0, i_discharge_max_cell_A=40.0), 1.0)
+    assert bat.dis_max_W == pytest.approx(p.p_discharge_max_W)
+    assert bat.power_for_current_W(i_lim) > p.p_discharge_max_W
+    # ... and the M50's continuous rating binds without it, or once the SoC is low
+    bat = Battery(BatteryParams(p_discharge_max_W=1e9), 1.0)
     bat.limits(0.01)
-    assert bat.dis_max_W == pytest.approx(p.p_discharge_max_W)  # the power limit binds here
+    assert bat.dis_max_W == pytest.approx(bat.power_for_current_W(i_lim))
     bat = Battery(p, 0.2)
     bat.limits(0.01)
     i_lim = p.i_discharge_max_cell_A * p.cells_parallel * p.strings
@@ -228,7 +229,9 @@ def test_rc_capacitance_is_fixed_so_tau_follows_r1():
 
 def test_peak_current_budget():
     """A peak rating above the continuous one is available for its time, then the continuous."""
-    p = BatteryParams(i_discharge_cont_cell_A=7.28, i_discharge_max_cell_A=15.0)
+    p = BatteryParams(
+        i_discharge_cont_cell_A=7.28, i_discharge_max_cell_A=15.0, p_discharge_max_W=1e9
+    )
     n_p = p.cells_parallel * p.strings
     bat = Battery(p, 0.8)
     dt = 0.1

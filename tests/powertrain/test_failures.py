@@ -39,7 +39,7 @@ def test_ice_or_generator_failure_leaves_the_battery_alone(failure):
     assert after.powera_W == pytest.approx(battery_only_powera(pt), rel=1e-9)
     # powera loses the ICE's share of this step: at least what the generator was giving
     assert after.powera_W < before.powera_W - 0.9 * before.generator_power_W
-    # the M50 pack's continuous rating (58 A, ~38 kW) carries 30 kW alone
+    # the M50 pack's continuous rating (175 A, 110 kW limit) carries 30 kW alone
     assert after.power_shaft_W == pytest.approx(30e3)
     assert after.failures == (failure,)
     pt.repair(failure)
@@ -59,7 +59,8 @@ def test_ice_failure_during_regeneration_turns_e_into_f():
 
 
 def test_battery_string_loss_halves_the_battery_share_of_powera():
-    pt = Powertrain(soc0_norm=0.9)
+    # at SoC 0.3 the cells' current rating binds (above ~0.35 the pack's 110 kW limit does)
+    pt = Powertrain(soc0_norm=0.3)
     settle(pt, 10.0, 200e3, 35.0, True)
     before = pt.state(0.0)
     assert before.flow_case == "c"
@@ -85,11 +86,11 @@ def test_battery_string_loss_halves_the_battery_share_of_powera():
 def test_string_loss_with_the_ice_failed_limits_the_shaft_power():
     pt = Powertrain(soc0_norm=0.9)
     pt.inject("ice")
-    settle(pt, 2.0, 30e3)
-    assert pt.flow_case == "d" and pt.power_shaft_W == pytest.approx(30e3)
+    settle(pt, 2.0, 80e3)
+    assert pt.flow_case == "d" and pt.power_shaft_W == pytest.approx(80e3)
     pt.inject("battery_string")
-    settle(pt, 0.5, 30e3)
-    assert pt.powera_W < 25e3  # one string's 29 A: ~20 kW
+    settle(pt, 0.5, 80e3)
+    assert pt.powera_W < 65e3  # one string's 87 A at ~700 V: ~61 kW DC
     assert pt.power_shaft_W == pytest.approx(pt.powera_W, rel=1e-6)
     assert pt.state(0.0).failures == ("ice", "battery_string")
 
@@ -98,8 +99,9 @@ def test_motor_derate_caps_powera_and_the_battery_share():
     pt = Powertrain(soc0_norm=0.75)
     settle(pt, 20.0, 150e3)
     assert pt.flow_case == "c"
-    # the generator's 99.75 kW and the pack's ~38 kW continuous, through the motor's losses
-    assert 120e3 < pt.powera_W < 140e3
+    # the generator's 99.75 kW and the pack's 110 kW limit, through the motor's losses, held to
+    # the motor's 200 kW rating
+    assert 190e3 < pt.powera_W <= pt.p.motor.takeoff_W
     share_before = pt.battery_power_W
     pt.inject("motor_derate")
     settle(pt, 20.0, 150e3)
@@ -112,7 +114,7 @@ def test_motor_derate_caps_powera_and_the_battery_share():
     pt.repair("motor_derate")
     settle(pt, 5.0, 150e3)
     assert pt.power_shaft_W == pytest.approx(min(150e3, pt.powera_W))
-    assert pt.powera_W > 120e3
+    assert pt.powera_W > 190e3
 
 
 def test_deep_motor_derate_makes_c_into_a():

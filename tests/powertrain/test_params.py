@@ -4,11 +4,14 @@ defaults carry the HYPSTAIR figures (200 kW take-off, 150 kW continuous, 100 kW 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 
 from cosim.contracts.errors import ParameterError
+from powertrain.battery import Battery
 from powertrain.model import Powertrain
+from powertrain.motor import dc_from_shaft_W
 from powertrain.params import (
     BatteryParams,
     IceParams,
@@ -82,10 +85,21 @@ def test_defaults_are_the_hypstair_figures():
     assert p.motor.takeoff_W == 200e3
     assert p.motor.continuous_W == 150e3
     assert p.ice.generator_rated_W == 100e3
-    assert 20 * 3.6e6 <= p.battery.nominal_energy_J <= 30 * 3.6e6
+    # the pack is sized from the cell's ratings (docs/powertrain.md): the fewest cells in
+    # parallel whose 1.45 C continuous current still carries, at the "low" threshold, the
+    # battery's share of the default mission's 190 kW high-power cruise (the DC side of the
+    # motor less the generator at the ICE's continuous rating)
+    b = p.battery
+    share_W = dc_from_shaft_W(190e3, p.motor) - p.ice.continuous_W * p.ice.generator_efficiency
+    assert 100e3 < share_W < b.p_discharge_max_W
+    for n_p, carries in ((b.cells_parallel, True), (b.cells_parallel - 1, False)):
+        bat = Battery(replace(b, cells_parallel=n_p), b.soc_low_norm)
+        bat.limits(0.01)
+        assert (bat.dis_max_W >= share_W) is carries, n_p
+    assert 75 * 3.6e6 <= b.nominal_energy_J <= 90 * 3.6e6
 
 
 def test_derived_values_follow_overridden_fields():
     b = BatteryParams(strings=3)
-    assert b.capacity_Ah == pytest.approx(3 * 4 * b.cell_capacity_Ah)
-    assert b.cells == 180 * 4 * 3
+    assert b.capacity_Ah == pytest.approx(3 * 12 * b.cell_capacity_Ah)
+    assert b.cells == 180 * 12 * 3

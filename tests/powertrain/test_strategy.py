@@ -26,10 +26,10 @@ def test_rule_based_is_an_energy_strategy():
 
 def test_ice_carries_base_load_battery_the_peak():
     pt = Powertrain(soc0_norm=0.75)
-    settle(pt, 20.0, 170e3)
+    settle(pt, 20.0, 200e3)
     assert pt.generator_power_W == pytest.approx(pt.p.ice.electrical_rated_W, rel=0.01)
     assert pt.battery_power_W == pytest.approx(pt.motor_power_W - pt.generator_power_W)
-    # the peak is the battery's up to its rating (here the continuous current binds)
+    # the peak is the battery's up to its rating (here the pack's 110 kW power limit binds)
     assert pt.battery_power_W == pytest.approx(pt.battery.dis_max_W, rel=1e-6)
     assert pt.battery_power_W > 30e3
 
