@@ -193,12 +193,33 @@ def rating_figures(params: PowertrainParams | None = None) -> list[Figure]:
     ice: IceParams = pp.ice
     m: MotorParams = pp.motor
     n_p = b.cells_parallel * b.strings
+    from powertrain.battery import Battery, cell_energy_V
+
+    pack_kWh = cell_energy_V(1.0) * b.cell_capacity_Ah * b.cells / 1e3
+    bat = Battery(b, 0.5)
+    bat.limits(0.01)
+    dis_half_W = bat.dis_max_W
+    bat = Battery(b, 0.3)
+    bat.limits(0.01)
+    dis_low_W = bat.dis_max_W
     figs = [
         Figure("pack", "continuous discharge current", b.i_discharge_cont_cell_A * n_p,
                7.28 * n_p, "A", "LG M50 datasheet 7.28 A a cell x cells in parallel", None),
         Figure("pack", "maximum charge current", b.i_charge_max_cell_A * n_p, 3.395 * n_p, "A",
                "LG M50 datasheet 3.395 A a cell x cells in parallel", None),
-        Figure("pack", "cells", b.cells, None, "", "assumption (no public HYPSTAIR battery size)"),
+        Figure("pack", "cells", b.cells, None, "",
+               "180s x 2 strings assumed; 12p sized from the cell's ratings (docs/powertrain.md)"),
+        Figure("pack", "cells' mass", b.cells * b.cell_mass_kg, None, "kg",
+               "LG M50 datasheet 69 g a cell (modules, BMS and cooling not included)"),
+        Figure("pack", "stored energy (OCV integral, SoC 0-1)", pack_kWh, None, "kWh",
+               "Chen2020 OCV x capacity x cells"),
+        Figure("pack", "discharge power at SoC 0.5 within 1.45 C", dis_half_W / 1e3,
+               b.p_discharge_max_W / 1e3, "kW",
+               "the battery's share of the 200 kW take-off (p_discharge_max_W): the sizing rule",
+               dis_half_W / 1e3 - b.p_discharge_max_W / 1e3, "kW", None,
+               b.p_discharge_max_W / 1e3 * (1 - 1e-9)),
+        Figure("pack", "discharge power at SoC 0.3 within 1.45 C", dis_low_W / 1e3, None, "kW",
+               "the model at the 'low' threshold"),
         Figure("engine", "take-off power (5 min)", ice.rated_W / 1e3, 104.0, "kW",
                "Rotax 915 iS operator's manual, 141 hp (rounded up to drive the generator)",
                ice.rated_W / 1e3 - 104.0, "kW", 2.0),
@@ -216,17 +237,30 @@ def rating_figures(params: PowertrainParams | None = None) -> list[Figure]:
     return figs
 
 
+P0_RANGE_W = (1000.0, 3000.0)
+"""The no-load loss P0 is known only to within ~1-3 kW (a 200 kW drive's iron, friction and
+inverter switching losses at governed speed; assumption): the efficiencies are reported over it."""
+
+
 def motor_figures(m: MotorParams) -> list[Figure]:
-    """Motor + inverter efficiency from the loss law (`powertrain/motor.py`)."""
+    """Motor + inverter efficiency from the loss law (`powertrain/motor.py`), at the model's P0
+    and over P0's 1-3 kW range."""
     from powertrain.motor import dc_from_shaft_W
 
     out = []
     for shaft_kW in (10.0, 50.0, 150.0, 200.0):
         eta = 100.0 * shaft_kW * 1e3 / dc_from_shaft_W(shaft_kW * 1e3, m)
+        lo, hi = (
+            100.0
+            * shaft_kW
+            * 1e3
+            / dc_from_shaft_W(shaft_kW * 1e3, dataclasses.replace(m, loss_p0_W=p0))
+            for p0 in (P0_RANGE_W[1], P0_RANGE_W[0])
+        )
         out.append(
             Figure("motor", f"motor+inverter efficiency at {shaft_kW:g} kW", eta, None, "%",
-                   "loss law P0 + k1 P + k2 P^2 (Larminie & Lowry's loss model; coefficients "
-                   "assumed)")
+                   f"loss law P0 + k1 P + k2 P^2 (Larminie & Lowry's loss model; coefficients "
+                   f"assumed), P0 {m.loss_p0_W / 1e3:g} kW; over P0 1-3 kW: {lo:.1f}-{hi:.1f} %")
         )  # fmt: skip
     return out
 
