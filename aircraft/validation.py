@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from aircraft.airfields import LJMB, Airfield
 from aircraft.autopilot import AutopilotGains
 from aircraft.model import KT_M_S, Aircraft
-from aircraft.plan import DEFAULT_PLAN
+from aircraft.plan import DEFAULT_PLAN_DICTS, FlightPlan
 
 FT_M = 0.3048
 DEFAULT_DT_S = 1.0 / 120.0
@@ -198,6 +198,13 @@ def measure() -> dict[str, float]:
     }
 
 
+DEFAULT_CRUISE_S = 1200.0
+"""The default mission's cruise (cosim/scenarios/default.toml): long enough for the battery to
+run down to "low" at its rating (docs/scenarios.md)."""
+DEFAULT_ICE_FAILED_CRUISE_S = (300.0, 1130.0)
+"""The default mission's ICE failure window in the cruise (same file)."""
+
+
 def default_demand_W(phase: str, t_phase_s: float) -> float:
     """The default mission's scripted demand (cosim/scenarios/default.toml) as shaft power."""
     if phase == "takeoff":
@@ -205,11 +212,9 @@ def default_demand_W(phase: str, t_phase_s: float) -> float:
     if phase == "climb":
         return 150e3
     if phase == "cruise":
-        if t_phase_s < 300.0:
+        if t_phase_s < 60.0:
             return 80e3
-        if t_phase_s < 420.0:
-            return 60e3
-        if t_phase_s < 780.0:
+        if t_phase_s < 1130.0:
             return 190e3
         return 50e3
     if phase == "descent":
@@ -217,13 +222,23 @@ def default_demand_W(phase: str, t_phase_s: float) -> float:
     return 30e3
 
 
+def default_mission_plan() -> FlightPlan:
+    """The default plan with the default mission's cruise length."""
+    return FlightPlan.from_dicts(
+        tuple(
+            {**d, "duration_s": DEFAULT_CRUISE_S} if d["phase"] == "cruise" else d
+            for d in DEFAULT_PLAN_DICTS
+        )
+    )
+
+
 def fly_mission_with_powertrain(max_time_s: float = 2400.0) -> dict[str, float]:
     """The default plan flown with the powertrain in the loop at the default mission's demands
-    and failures (ICE failed in cruise from 270 to 400 s, and again from 40 s into the descent):
-    what the ratings and the energy books show."""
+    and failures (ICE failed in cruise from 300 to 1130 s, and again from 40 s into the
+    descent): what the ratings and the energy books show."""
     from powertrain.model import Powertrain
 
-    ac = Aircraft(DEFAULT_PLAN)
+    ac = Aircraft(default_mission_plan())
     pt = Powertrain()
     bp = pt.p.battery
     ip = pt.p.ice
@@ -239,7 +254,8 @@ def fly_mission_with_powertrain(max_time_s: float = 2400.0) -> dict[str, float]:
         if ac.phase != phase:
             phase, t0 = ac.phase, ac.t_s
         tp = ac.t_s - t0
-        if (phase == "cruise" and 270.0 <= tp < 400.0) or (phase == "descent" and tp >= 40.0):
+        f0, f1 = DEFAULT_ICE_FAILED_CRUISE_S
+        if (phase == "cruise" and f0 <= tp < f1) or (phase == "descent" and tp >= 40.0):
             pt.inject("ice")
         elif "ice" in pt.failures:
             pt.repair("ice")

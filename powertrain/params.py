@@ -45,10 +45,9 @@ class BatteryParams:
     (0.7 C) maximum charge; the datasheet gives no pulse rating, so the peak equals the
     continuous rating unless overridden.
     Pack: 180s x 12p x 2 strings = 4320 cells, sized from the cell's ratings: the fewest cells in
-    parallel whose 1.45 C continuous current still gives, at the "low" threshold (SoC 0.3), the
-    battery's share of the default mission's 190 kW high-power cruise (106.4 kW: ~202 kW at the
-    motor's DC side less the generator at the ICE's continuous rating): 107 kW there, 110 kW
-    (the take-off limit `p_discharge_max_W`) above SoC ~0.42; 11p gives 98 kW at 0.3, 4p ~36.
+    parallel whose 1.45 C continuous current gives the battery's share of the 200 kW take-off
+    (`p_discharge_max_W`, 110 kW: ~213 kW at the motor's DC side less the generator's 99.75 kW)
+    from half charge up (110 kW above SoC ~0.42, 107 kW at 0.3; 11p gives 103 kW at 0.5, 4p ~38).
     82.9 kWh (OCV integral; 80.8 kWh at the 3.63 V nominal), 450-756 V, 298 kg of cells
     (4320 x 69 g), before modules, BMS and cooling (not in the JSBSim mass). It takes 54-60 kW
     of charge at 0.7 C. The series count and the string split are assumptions (no public
@@ -61,8 +60,8 @@ class BatteryParams:
     cells_series: int = 180
     """Assumption: 180 in series, 653 V nominal, a ~600-700 V drive bus."""
     cells_parallel: int = 12
-    """Cells in parallel in each string: the fewest that carry the mission's ~106 kW battery share
-    at 1.45 C down to SoC 0.3 (see the class docstring)."""
+    """Cells in parallel in each string: the fewest that carry the 110 kW take-off share at 1.45 C
+    from half charge up (see the class docstring)."""
     strings: int = 2
     """Independent strings, each with its own contactor: a lost string leaves the other (assumption)."""
     r0_cell_ohm: float = 0.02488

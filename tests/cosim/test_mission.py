@@ -12,6 +12,7 @@ from cosim.contracts.messages import HapticScene, LeverState, PowertrainState
 from cosim.host.mission import FLOW_CASES, run_mission
 from cosim.host.pilots import HoldPilot
 from cosim.host.recording import read_recording
+from cosim.host.scenario import load_scenario
 from lever.cues import CUE_RULES
 
 SUMMARY_KEYS = [
@@ -55,7 +56,9 @@ def test_default_mission_completes_every_phase(default_run):
     assert list(s) == SUMMARY_KEYS
     assert s["completed"] is True
     assert s["phases_reached"] == ["takeoff", "climb", "cruise", "descent", "approach"]
-    assert 20 * 60 <= s["sim_time_s"] <= 30 * 60
+    # about 30 min: between case (a) above the 0.65 charge target and "low" at 0.30 the M50
+    # pack needs >= ~1,000 s at its 110 kW limit (docs/scenarios.md)
+    assert 25 * 60 <= s["sim_time_s"] <= 36 * 60
 
 
 @pytest.mark.slow
@@ -77,7 +80,9 @@ def test_default_mission_energy_and_battery(default_run):
     assert s["energy_balance_error_norm"] < 1e-3
     assert 0.0 <= s["soc_min"] <= s["soc_end"] <= 1.0
     assert s["soc_min"] <= 0.30  # the high-power segment runs the battery down to "low"
-    assert s["soc_start"] == pytest.approx(0.9)
+    # the starting SoC is the scenario's (0.73: above the charge target in cruise, docs/scenarios.md)
+    assert s["soc_start"] == pytest.approx(load_scenario(None).soc0_norm)
+    assert s["soc_start"] > 0.65  # case (a) needs the SoC above the strategy's charge target
     assert 0.0 < s["fuel_used_kg"] < 40.0
     assert math.isfinite(s["force_rms_error_N"])
 

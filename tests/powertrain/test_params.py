@@ -86,16 +86,16 @@ def test_defaults_are_the_hypstair_figures():
     assert p.motor.continuous_W == 150e3
     assert p.ice.generator_rated_W == 100e3
     # the pack is sized from the cell's ratings (docs/powertrain.md): the fewest cells in
-    # parallel whose 1.45 C continuous current still carries, at the "low" threshold, the
-    # battery's share of the default mission's 190 kW high-power cruise (the DC side of the
-    # motor less the generator at the ICE's continuous rating)
+    # parallel whose 1.45 C continuous current gives the battery's share of the 200 kW take-off
+    # (the motor's DC side less the generator's 99.75 kW, held to the 110 kW discharge limit)
+    # from half charge up
     b = p.battery
-    share_W = dc_from_shaft_W(190e3, p.motor) - p.ice.continuous_W * p.ice.generator_efficiency
-    assert 100e3 < share_W < b.p_discharge_max_W
+    share_W = dc_from_shaft_W(p.motor.takeoff_W, p.motor) - p.ice.electrical_rated_W
+    assert b.p_discharge_max_W < share_W < 1.05 * b.p_discharge_max_W
     for n_p, carries in ((b.cells_parallel, True), (b.cells_parallel - 1, False)):
-        bat = Battery(replace(b, cells_parallel=n_p), b.soc_low_norm)
+        bat = Battery(replace(b, cells_parallel=n_p), 0.5)
         bat.limits(0.01)
-        assert (bat.dis_max_W >= share_W) is carries, n_p
+        assert (bat.dis_max_W >= b.p_discharge_max_W * (1 - 1e-9)) is carries, n_p
     assert 75 * 3.6e6 <= b.nominal_energy_J <= 90 * 3.6e6
 
 
