@@ -19,6 +19,7 @@ factor's effect sizes), `report.md`, `report.html`, `<name>.png` and `plots/<met
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import multiprocessing as mp
@@ -31,10 +32,14 @@ from pathlib import Path
 from typing import Any
 
 from cosim.contracts.errors import UserError
+from cosim.experiments import studies
 from cosim.experiments.definition import Experiment, Trial
+from cosim.experiments.percept_trial import run_trial
+from cosim.experiments.provenance import check_resume, git_describe, run_fingerprint
 from cosim.experiments.report import write_report
 from cosim.experiments.results import atomic_write, decode_row, encode_row, write_results
-from cosim.experiments.trials import check_scenarios, run_human_trial, run_trial
+from cosim.experiments.sessions import participant_order
+from cosim.experiments.trials import check_scenarios, run_human_trial
 
 # --- the runner ----------------------------------------------------------------------------
 
@@ -98,21 +103,17 @@ def _prepare_dir(exp: Experiment, out_dir: Path, fresh: bool) -> dict[str, dict[
     if fresh and trials_dir.exists():
         for f in trials_dir.glob("*.json"):
             f.unlink()
+    fingerprint = run_fingerprint(exp)
     if marker.exists() and not fresh:
-        try:
-            old = json.loads(marker.read_text("utf-8"))
-        except (OSError, json.JSONDecodeError):
-            old = {}
-        if old.get("digest") != exp.digest():
-            raise UserError(
-                f"experiment {exp.source}: the run directory {out_dir} holds trials of a "
-                "different definition; give another --out or --fresh to start over"
-            )
+        _check_marker(exp, marker, out_dir, fingerprint)
     trials_dir.mkdir(parents=True, exist_ok=True)
-    atomic_write(
-        marker,
-        json.dumps({"digest": exp.digest(), "definition": exp.canonical()}, indent=2, default=str),
-    )
+    record = {
+        "digest": exp.digest(),
+        "definition": exp.canonical(),
+        "fingerprint": fingerprint,
+        "git_describe": git_describe(),
+    }
+    atomic_write(marker, json.dumps(record, indent=2, default=str))
     done: dict[str, dict[str, Any]] = {}
     for f in sorted(trials_dir.glob("*.json")):
         try:
@@ -122,6 +123,25 @@ def _prepare_dir(exp: Experiment, out_dir: Path, fresh: bool) -> dict[str, dict[
         if row.get("status") == "ok":
             done[row["trial_id"]] = row
     return done
+
+
+def _check_marker(exp: Experiment, marker: Path, out_dir: Path, fingerprint: dict) -> None:
+    """Refuse a run directory made with another definition, code, scenario or pilot."""
+    try:
+        old = json.loads(marker.read_text("utf-8"))
+    except (OSError, json.JSONDecodeError):
+        old = {}
+
+    def fail(msg: str) -> UserError:
+        return UserError(
+            f"experiment {exp.source}: {msg}; give another --out or --fresh to start over"
+        )
+
+    if old.get("digest") != exp.digest():
+        raise fail(f"the run directory {out_dir} holds trials of a different definition")
+    if "fingerprint" not in old:
+        raise fail(f"the run directory {out_dir} holds trials with no code fingerprint")
+    check_resume(old["fingerprint"], fingerprint, str(out_dir), fail)
 
 
 def _worker(args: tuple[Experiment, Trial, Callable[..., dict[str, Any]]]) -> dict[str, Any]:
@@ -153,16 +173,28 @@ def run_experiment(
     trial_fn: Callable[[Experiment, Trial], dict[str, Any]] = run_trial,
     max_trials: int | None = None,
     stream: Any = None,
+    ablations: bool = False,
+    sensitivity: bool = False,
+    sensitivity_repetitions: int | None = 2,
+    participant_index: int | None = None,
 ) -> ExperimentRun:
     """Run every trial not yet in `out_dir`, then write results, summary, report and plots.
 
     `jobs` worker processes (default: the machine's cores); `max_trials` stops after that many
-    new trials (for a partial run; the rest run on the next call).
+    new trials (for a partial run; the rest run on the next call). `ablations` and
+    `sensitivity` run the built-in ablations and the sweep over the pilot's assumed figures
+    into subdirectories and add them to the report. `participant_index`: the trials in that
+    participant's counterbalanced order of the conditions (a balanced Latin square).
     """
     out = Path(out_dir) if out_dir is not None else Path("experiments") / exp.name
     check_scenarios(exp)
     done = _prepare_dir(exp, out, fresh)
+    if exp.record_trials and trial_fn is run_trial:
+        (out / "recordings").mkdir(exist_ok=True)
+        trial_fn = functools.partial(run_trial, record_dir=str(out / "recordings"))
     trials = exp.trials()
+    if participant_index is not None:
+        trials = _counterbalanced(trials, participant_index)
     todo = [t for t in trials if t.trial_id not in done]
     if max_trials is not None:
         todo = todo[:max_trials]
@@ -187,23 +219,7 @@ def run_experiment(
         bar.update(row.get("condition", ""), ok)
 
     t_start = time.perf_counter()
-    if jobs == 1 or len(todo) <= 1:
-        for t in todo:
-            keep(_worker((exp, t, trial_fn)))
-    else:
-        # spawned workers (a fresh interpreter each: JSBSim and the JIT start clean); on Ctrl-C
-        # the workers are terminated at once and only finished trials are kept
-        ctx = mp.get_context("spawn")
-        pool = ctx.Pool(min(jobs, len(todo)))
-        try:
-            for row in pool.imap_unordered(_worker, [(exp, t, trial_fn) for t in todo]):
-                keep(row)
-        except BaseException:
-            pool.terminate()
-            pool.join()
-            raise
-        pool.close()
-        pool.join()
+    _run_todo(exp, todo, trial_fn, jobs, keep)
     trials_wall_s = time.perf_counter() - t_start
     rows = [
         done[t.trial_id]
@@ -211,8 +227,49 @@ def run_experiment(
         if t.trial_id in done
     ]
     write_results(out / "results.csv", rows)
-    report_path, fig = write_report(exp, out, rows, total=len(trials))
+    kw = {"jobs": jobs, "progress": progress, "stream": stream}
+    extra = studies.run_studies(
+        exp, out, rows, run_experiment, ablations, sensitivity, sensitivity_repetitions, **kw
+    )
+    report_path, fig = write_report(exp, out, rows, total=len(trials), extra=extra)
     return ExperimentRun(out, rows, ran, skipped, failed, report_path, fig, trials_wall_s)
+
+
+def _run_todo(
+    exp: Experiment,
+    todo: list[Trial],
+    trial_fn: Callable[[Experiment, Trial], dict[str, Any]],
+    jobs: int,
+    keep: Callable[[dict[str, Any]], None],
+) -> None:
+    """Run the trials in turn (one job) or on a pool of spawned workers, keeping each row."""
+    if jobs == 1 or len(todo) <= 1:
+        for t in todo:
+            keep(_worker((exp, t, trial_fn)))
+        return
+    # spawned workers (a fresh interpreter each: JSBSim and the JIT start clean); on Ctrl-C
+    # the workers are terminated at once and only finished trials are kept
+    ctx = mp.get_context("spawn")
+    pool = ctx.Pool(min(jobs, len(todo)))
+    try:
+        for row in pool.imap_unordered(_worker, [(exp, t, trial_fn) for t in todo]):
+            keep(row)
+    except BaseException:
+        pool.terminate()
+        pool.join()
+        raise
+    pool.close()
+    pool.join()
+
+
+def _counterbalanced(trials: list[Trial], participant_index: int) -> list[Trial]:
+    """The trials grouped by condition, conditions in the participant's Latin-square order."""
+    by_cond: dict[int, list[Trial]] = {}
+    for t in trials:
+        by_cond.setdefault(t.condition_index, []).append(t)
+    order = participant_order(sorted(by_cond), participant_index)
+    ranked = [t for ci in order for t in sorted(by_cond[ci], key=lambda t: t.rep)]
+    return [dataclasses.replace(t, order=i) for i, t in enumerate(ranked)]
 
 
 # --- results, statistics, report -----------------------------------------------------------
@@ -224,11 +281,20 @@ def run_human_experiment(
     source: str = "web",
     run_id: str = "default",
     fresh: bool = False,
+    participant: str | None = None,
+    participant_index: int | None = None,
+    tlx: bool = False,
     **kwargs: Any,
 ) -> ExperimentRun:
-    """The experiment with a person at the lever: trials one at a time, in the random order."""
-    out = (
-        Path(out_dir) if out_dir is not None else Path("experiments") / f"{exp.name}-human-{source}"
+    """The experiment with a person at the lever: trials one at a time, in the random order, or
+    in the participant's counterbalanced order (`participant_index`); `tlx` asks the NASA-TLX
+    after each trial. Each participant has a run directory of their own by default."""
+    name = f"{exp.name}-human-{source}" + (f"-{participant}" if participant else "")
+    out = Path(out_dir) if out_dir is not None else Path("experiments") / name
+    fn = functools.partial(
+        run_human_trial, source=source, run_id=run_id, participant=participant, tlx=tlx, **kwargs
     )
-    fn = functools.partial(run_human_trial, source=source, run_id=run_id, **kwargs)
-    return run_experiment(exp, out, jobs=1, progress=True, fresh=fresh, trial_fn=fn)
+    return run_experiment(
+        exp, out, jobs=1, progress=True, fresh=fresh, trial_fn=fn,
+        participant_index=participant_index,
+    )  # fmt: skip
