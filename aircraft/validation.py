@@ -201,6 +201,8 @@ def measure() -> dict[str, float]:
 DEFAULT_CRUISE_S = 1200.0
 """The default mission's cruise (cosim/scenarios/default.toml): long enough for the battery to
 run down to "low" at its rating (docs/scenarios.md)."""
+DEFAULT_SOC0_NORM = 0.73
+"""The default mission's starting SoC (same file)."""
 DEFAULT_ICE_FAILED_CRUISE_S = (300.0, 1130.0)
 """The default mission's ICE failure window in the cruise (same file)."""
 
@@ -239,14 +241,14 @@ def fly_mission_with_powertrain(max_time_s: float = 2400.0) -> dict[str, float]:
     from powertrain.model import Powertrain
 
     ac = Aircraft(default_mission_plan())
-    pt = Powertrain()
+    pt = Powertrain(soc0_norm=DEFAULT_SOC0_NORM)
     bp = pt.p.battery
     ip = pt.p.ice
     dt = ac.dt_s
     i_cont = bp.i_discharge_cont_cell_A
     phase, t0 = ac.phase, 0.0
     over_i_s = over_i_max_s = 0.0
-    over_ice_s = over_ice_max_s = 0.0
+    over_ice_s = over_ice_max_s = over_ice_total_s = 0.0
     i_cell_max = 0.0
     powera_gap_W = 0.0
     regen_J = 0.0
@@ -272,6 +274,8 @@ def fly_mission_with_powertrain(max_time_s: float = 2400.0) -> dict[str, float]:
         over_i_max_s = max(over_i_max_s, over_i_s)
         over_ice_s = over_ice_s + dt if pt.ice_power_W > ip.continuous_W * (1 + 1e-9) else 0.0
         over_ice_max_s = max(over_ice_max_s, over_ice_s)
+        if over_ice_s > 0.0:
+            over_ice_total_s += dt
         if demand > pt.powera_W:
             powera_gap_W = max(powera_gap_W, abs(pt.powera_W - shaft))
     audit = pt.audit()
@@ -281,6 +285,7 @@ def fly_mission_with_powertrain(max_time_s: float = 2400.0) -> dict[str, float]:
         "cell_current_max_A": i_cell_max,
         "cell_over_continuous_max_s": over_i_max_s,
         "ice_over_continuous_max_s": over_ice_max_s,
+        "ice_over_continuous_total_s": over_ice_total_s,
         "powera_gap_max_W": powera_gap_W,
         "soc_end_norm": pt.soc_norm,
         "fuel_used_kg": pt.ice.fuel_burned_kg,

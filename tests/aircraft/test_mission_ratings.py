@@ -24,10 +24,13 @@ def test_completed_within_the_cells_and_engines_ratings(mission):
     assert mission["cell_current_max_A"] <= pp.battery.i_discharge_max_cell_A * (1 + 1e-9)
     assert mission["cell_over_continuous_max_s"] <= pp.battery.discharge_peak_time_s
     assert mission["ice_over_continuous_max_s"] <= pp.ice.takeoff_time_s + 1.0 / 120.0 + 1e-9
-    # the ratings are reached (the check is not vacuous): the cells on their rating, the ICE
-    # at its take-off power for its 5 minutes
+    # the ratings are reached (the check is not vacuous): the cells on their rating; the ICE
+    # above its continuous power through take-off and climb (254 s), and, after 60 s below it in
+    # cruise given back, again at high demand until its 5 minutes are spent: more than 5 minutes
+    # in all, never more than 5 at a stretch
     assert mission["cell_current_max_A"] == pytest.approx(pp.battery.i_discharge_cont_cell_A)
-    assert mission["ice_over_continuous_max_s"] > 0.9 * pp.ice.takeoff_time_s
+    assert mission["ice_over_continuous_max_s"] > 0.8 * pp.ice.takeoff_time_s
+    assert mission["ice_over_continuous_total_s"] > pp.ice.takeoff_time_s
 
 
 @pytest.mark.slow
