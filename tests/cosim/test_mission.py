@@ -51,6 +51,7 @@ def default_run(tmp_path_factory):
 
 @pytest.mark.slow
 def test_default_mission_completes_every_phase(default_run):
+    """Slow: its module fixture flies the whole 25 min default mission in process (once for the module's tests)."""
     result, _, _ = default_run
     s = result.summary
     assert list(s) == SUMMARY_KEYS
@@ -63,6 +64,7 @@ def test_default_mission_completes_every_phase(default_run):
 
 @pytest.mark.slow
 def test_default_mission_reaches_every_flow_case_and_cue(default_run):
+    """Slow: its module fixture flies the whole 25 min default mission in process (once for the module's tests)."""
     s = default_run[0].summary
     assert set(s["time_in_flow_case_s"]) == set(FLOW_CASES)
     for case, t in s["time_in_flow_case_s"].items():
@@ -76,6 +78,7 @@ def test_default_mission_reaches_every_flow_case_and_cue(default_run):
 
 @pytest.mark.slow
 def test_default_mission_energy_and_battery(default_run):
+    """Slow: its module fixture flies the whole 25 min default mission in process (once for the module's tests)."""
     s = default_run[0].summary
     assert s["energy_balance_error_norm"] < 1e-3
     assert 0.0 <= s["soc_min"] <= s["soc_end"] <= 1.0
@@ -89,6 +92,7 @@ def test_default_mission_energy_and_battery(default_run):
 
 @pytest.mark.slow
 def test_observer_every_exchange_step(default_run):
+    """Slow: its module fixture flies the whole 25 min default mission in process (once for the module's tests)."""
     result, seen, _ = default_run
     assert seen["dt_ok"]
     assert seen["steps"] == round(result.summary["sim_time_s"] * 100)
@@ -97,6 +101,7 @@ def test_observer_every_exchange_step(default_run):
 
 @pytest.mark.slow
 def test_recording_holds_every_message_type(default_run):
+    """Slow: its module fixture flies the whole 25 min default mission in process (once for the module's tests)."""
     result, seen, rec = default_run
     assert result.summary["recording"] == str(rec)
     counts: dict[str, int] = {}
@@ -172,6 +177,7 @@ def test_web_pilot_needs_the_bus(tmp_path):
     assert main(["run", str(f), "--mode", "in-process", "--no-record", "--json"]) == 2
 
 
+@pytest.mark.process
 def test_in_process_imports_no_bus_code():
     import subprocess
     import sys
