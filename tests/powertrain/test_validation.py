@@ -94,6 +94,7 @@ def test_every_bounded_cell_figure_is_within_its_bound():
     assert figs and all(f.ok for f in figs), [f.name for f in figs if not f.ok]
 
 
+@pytest.mark.process
 def test_cosim_validate_prints_json_and_exits_0():
     out = subprocess.run(
         [
@@ -124,6 +125,7 @@ def test_cosim_validate_prints_json_and_exits_0():
     assert table.returncode == 0 and "| cell | 1C discharge vs DFN" in table.stdout
 
 
+@pytest.mark.process
 def test_cosim_validate_unknown_group_is_one_line():
     out = subprocess.run(
         [sys.executable, "-m", "cosim.cli", "validate", "--only", "cells"],
