@@ -178,7 +178,7 @@ class ProtocolDevice:
         k = bus.keys
         self._state_pub = bus.publisher(k.state, LeverState)
         self._scene_sub = bus.subscriber(k.scene, HapticScene, callback=self._on_scene)
-        self._intent_sub = bus.subscriber(k.intent, LeverIntent, ring=4)
+        self._intent_sub = bus.subscriber(k.intent, LeverIntent)
         self._queryable = bus.queryable(k.info, lambda: self.info)
         self._token: Any = None
         """alive/device, declared after the first state is out: "alive" means "ready"."""
@@ -224,6 +224,15 @@ class ProtocolDevice:
             self._intent_m = self.last_state.position_m if self.last_state is not None else 0.0
         self.device.advance(self.ticks_per_step, self._intent_m)
         self.tick += self.ticks_per_step
+        state = self.device.state(t_s=self.tick / TICK_HZ, seq=0, step=-1)
+        self.last_state = self._state_pub.put(state)
+        if self._token is None:
+            self._token = self.bus.token("device")
+        return self.last_state
+
+    def hold(self) -> LeverState:
+        """Publish the device's state again without advancing it: its clock is held (the
+        host's run is paused), so the state keeps its time and the host still sees it fresh."""
         state = self.device.state(t_s=self.tick / TICK_HZ, seq=0, step=-1)
         self.last_state = self._state_pub.put(state)
         if self._token is None:

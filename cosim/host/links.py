@@ -125,6 +125,9 @@ class _BusLink:
     def stats(self) -> dict[str, Any]:
         return {"lever_lost_count": self.lost_count, "lever_up": self.healthy}
 
+    def pump(self) -> None:
+        """Read what waits for the link (nothing to read but in lockstep)."""
+
     def _inputs(self) -> tuple[Any, ...]:
         return ()
 
@@ -276,7 +279,7 @@ class RealtimeLink(_BusLink):
         the exchanges stop)."""
         self.stale_s = stale_s
         self.stale_count = 0
-        self._states = self.bus.subscriber(self.bus.keys.state, LeverState, ring=8)
+        self._states = self.bus.subscriber(self.bus.keys.state, LeverState)
         self._sent_wall: dict[float, float] = {}
         """Request time t_s -> perf_counter() when it was sent (the newest 1000)."""
         self._lag_s: list[float] = []
