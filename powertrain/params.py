@@ -34,41 +34,84 @@ def _finite_nonneg(value: float) -> bool:
 class BatteryParams:
     """Pack of `strings` parallel strings, each `cells_series` x `cells_parallel` cells.
 
-    Cell: the LG M50 21700 (5 Ah, NMC811), whose OCV(SoC) curve is Chen et al. (2020), see
-    `powertrain/ocv.py`. Its impedance and current limits here are those of a power-optimised
-    cell of that size (assumption: the M50 itself is an energy cell rated 1.45 C continuous).
-    Pack: 180s x 4p x 2 strings = 1440 cells, 26.1 kWh nominal (3.63 V x 40 Ah x 180),
-    653 V nominal, 450-756 V (assumption: no public HYPSTAIR battery size).
+    Cell: the LG M50 21700 (NMC811 / graphite-SiOx) as PyBaMM's `Chen2020` parameter set
+    describes it (Chen et al. 2020, J. Electrochem. Soc. 167 080534): its OCV(SoC) at the
+    charge-balanced stoichiometry (`powertrain/ocv.py`), its capacity between those limits, and
+    R0 plus one RC pair fitted to PyBaMM DFN pulses of that cell by `scripts/fit_battery_ecm.py`
+    (reference curves: `powertrain/data/pybamm_lgm50_chen2020.json`, written by
+    `scripts/pybamm_reference.py`). The resistances vary with SoC (a table) and temperature
+    (Arrhenius), the RC pair's capacitance is fixed. Currents are the M50's datasheet ratings
+    (LG Chem INR21700 M50 product specification): 7.28 A (1.45 C) continuous discharge, 3.395 A
+    (0.7 C) maximum charge; the datasheet gives no pulse rating, so the peak equals the
+    continuous rating unless overridden.
+    Pack: 180s x 12p x 2 strings = 4320 cells, sized from the cell's ratings: the fewest cells in
+    parallel whose 1.45 C continuous current gives the battery's share of the 200 kW take-off
+    (`p_discharge_max_W`, 110 kW: ~213 kW at the motor's DC side less the generator's 99.75 kW)
+    from half charge up (110 kW above SoC ~0.42, 107 kW at 0.3; 11p gives 103 kW at 0.5, 4p ~38).
+    82.9 kWh (OCV integral; 80.8 kWh at the 3.63 V nominal), 450-756 V, 298 kg of cells
+    (4320 x 69 g), before modules, BMS and cooling (not in the JSBSim mass). It takes 54-60 kW
+    of charge at 0.7 C. The series count and the string split are assumptions (no public
+    HYPSTAIR battery size).
     """
 
-    cell_capacity_Ah: float = 5.0
-    """LG M50 nominal capacity, 5.0 Ah (LG INR21700-M50 datasheet; Chen et al. 2020)."""
+    cell_capacity_Ah: float = 5.1532
+    """Capacity between SoC 0 and 1: 5.153 Ah, the same in both electrodes at PyBaMM's balanced
+    stoichiometry of Chen2020 (the datasheet's nominal is 5.0 Ah, 4.85 Ah minimum)."""
     cells_series: int = 180
     """Assumption: 180 in series, 653 V nominal, a ~600-700 V drive bus."""
-    cells_parallel: int = 4
-    """Cells in parallel in each string (assumption)."""
+    cells_parallel: int = 12
+    """Cells in parallel in each string: the fewest that carry the 110 kW take-off share at 1.45 C
+    from half charge up (see the class docstring)."""
     strings: int = 2
     """Independent strings, each with its own contactor: a lost string leaves the other (assumption)."""
-    r0_cell_ohm: float = 0.010
-    """Series resistance of a power cell of this size (assumption; 21700 power cells measure
-    about 10-15 mOhm DC resistance)."""
-    r1_cell_ohm: float = 0.006
-    """RC-pair resistance (assumption: polarisation of the same order as R0)."""
-    tau1_s: float = 20.0
-    """RC-pair time constant R1*C1 (assumption: typical 10-60 s diffusion time constant)."""
+    r0_cell_ohm: float = 0.02488
+    """Series resistance at 25 degC and 50 % SoC, fitted to PyBaMM DFN 1C pulses of Chen2020
+    (scripts/fit_battery_ecm.py; PyBaMM's own instantaneous resistance there is 23.3 mOhm)."""
+    r1_cell_ohm: float = 0.02293
+    """RC-pair resistance at 25 degC and 50 % SoC (same fit)."""
+    tau1_s: float = 65.2
+    """RC-pair time constant R1 C1 at 25 degC and 50 % SoC (same fit); C1 is fixed, so tau
+    follows R1 with SoC and temperature."""
+    resistance_soc_factor: tuple[float, ...] = (
+        1.337,
+        1.337,
+        1.013,
+        0.990,
+        0.951,
+        1.000,
+        0.996,
+        1.007,
+        1.046,
+        0.965,
+        0.965,
+    )
+    """R0 and R1 relative to their 50 % SoC values at SoC 0, 0.1, ..., 1.0 (same fit, on the
+    pulses at SoC 0.1-0.9; the ends repeat their neighbours)."""
+    resistance_activation_K: float = 1424.0
+    """Arrhenius temperature E_a / R of R0 and R1 (same fit, on PyBaMM pulses at 10, 25 and
+    40 degC: about 11.8 kJ/mol)."""
+    resistance_ref_K: float = 298.15
+    """Temperature of r0_cell_ohm and r1_cell_ohm (25 degC)."""
     v_min_cell_V: float = 2.5
     """Lower cut-off voltage of the LG M50 (datasheet, Chen et al. 2020)."""
     v_max_cell_V: float = 4.2
     """Upper cut-off voltage of the LG M50 (datasheet, Chen et al. 2020)."""
-    i_discharge_max_cell_A: float = 20.0
-    """Peak discharge current per cell, 4 C (assumption: power cell)."""
-    i_charge_max_cell_A: float = 10.0
-    """Charge current per cell, 2 C (assumption)."""
+    i_discharge_cont_cell_A: float = 7.28
+    """Continuous discharge current, 7.28 A = 1.45 C (LG M50 datasheet)."""
+    i_discharge_max_cell_A: float = 7.28
+    """Peak discharge current, allowed for `discharge_peak_time_s` (the datasheet gives none:
+    equal to the continuous rating)."""
+    discharge_peak_time_s: float = 10.0
+    """How long the peak current may be drawn; the budget (peak - continuous) x time refills
+    as the current stays below the continuous rating (irrelevant while peak = continuous)."""
+    i_charge_max_cell_A: float = 3.395
+    """Maximum charge current, 3.395 A = 0.7 C (LG M50 datasheet)."""
     p_discharge_max_W: float = 110e3
     """Pack discharge power limit (assumption: the battery assists the 100 kW generator to
-    reach the 200 kW take-off power, as in the HYPSTAIR take-off tests)."""
+    reach the 200 kW take-off power, as in the HYPSTAIR take-off tests; the cells' current
+    rating binds first)."""
     p_charge_max_W: float = 60e3
-    """Pack charge power limit (assumption)."""
+    """Pack charge power limit (assumption; the cells' charge rating binds first)."""
     soc_min_norm: float = 0.05
     """The battery management cuts discharge here (assumption: 5 % reserve against deep discharge)."""
     soc_low_norm: float = 0.30
@@ -79,8 +122,9 @@ class BatteryParams:
     """LG M50 mass, ~69 g (datasheet); the pack's thermal mass counts the cells only."""
     cell_cp_J_kgK: float = 1000.0
     """Specific heat of a Li-ion cell, ~0.9-1.1 kJ/(kg K) (typical measured values; assumption)."""
-    cooling_W_K: float = 150.0
-    """Pack-to-coolant thermal conductance, forced air or liquid plate (assumption)."""
+    cooling_W_K: float = 450.0
+    """Pack-to-coolant thermal conductance, forced air or liquid plate (assumption: 0.104 W/K a
+    cell, 150 W/K for the earlier 1440 cells, scaled with the cell count)."""
     ambient_K: float = 298.15
     """Ambient and initial pack temperature (assumption: 25 degC)."""
     derate_start_K: float = 318.15
@@ -100,8 +144,28 @@ class BatteryParams:
                 v,
                 "an integer >= 1",
             )
-        for name in ("r0_cell_ohm", "r1_cell_ohm", "tau1_s", "cell_mass_kg", "cell_cp_J_kgK"):
+        for name in (
+            "r0_cell_ohm",
+            "r1_cell_ohm",
+            "tau1_s",
+            "cell_mass_kg",
+            "cell_cp_J_kgK",
+            "resistance_ref_K",
+        ):
             require(_finite_pos(getattr(self, name)), name, getattr(self, name), "> 0")
+        f = self.resistance_soc_factor
+        require(
+            isinstance(f, tuple) and len(f) >= 2 and all(_finite_pos(v) for v in f),
+            "resistance_soc_factor",
+            f,
+            "a tuple of at least 2 factors > 0 (a uniform SoC grid from 0 to 1)",
+        )
+        require(
+            _finite_nonneg(self.resistance_activation_K),
+            "resistance_activation_K",
+            self.resistance_activation_K,
+            ">= 0 K",
+        )
         require(_finite_pos(self.v_min_cell_V), "v_min_cell_V", self.v_min_cell_V, "> 0")
         require(
             _finite_pos(self.v_max_cell_V) and self.v_max_cell_V > self.v_min_cell_V,
@@ -110,12 +174,20 @@ class BatteryParams:
             "> v_min_cell_V",
         )
         for name in (
-            "i_discharge_max_cell_A",
+            "i_discharge_cont_cell_A",
             "i_charge_max_cell_A",
             "p_discharge_max_W",
             "p_charge_max_W",
+            "discharge_peak_time_s",
         ):
             require(_finite_pos(getattr(self, name)), name, getattr(self, name), "> 0")
+        require(
+            _finite_pos(self.i_discharge_max_cell_A)
+            and self.i_discharge_max_cell_A >= self.i_discharge_cont_cell_A,
+            "i_discharge_max_cell_A",
+            self.i_discharge_max_cell_A,
+            ">= i_discharge_cont_cell_A",
+        )
         require(0.0 <= self.soc_min_norm < 1.0, "soc_min_norm", self.soc_min_norm, "in [0, 1)")
         require(
             self.soc_min_norm <= self.soc_empty_norm < self.soc_low_norm < 1.0,
@@ -167,8 +239,15 @@ class IceParams:
     """
 
     rated_W: float = 105e3
-    """Brake power: enough to drive the 100 kW generator at its rating (105 kW x 0.95 = 99.75 kW;
-    assumption, of the order of a Rotax 915 iS's ~100 kW)."""
+    """Take-off brake power, for at most `takeoff_time_s`: a Rotax 915 iS's 104 kW (141 hp,
+    5 min; Rotax 915 iS operator's manual), rounded to drive the 100 kW generator at its
+    rating (105 kW x 0.95 = 99.75 kW)."""
+    continuous_W: float = 100.7e3
+    """Maximum continuous brake power: a Rotax 915 iS's 100.7 kW (135 hp; operator's manual)."""
+    takeoff_time_s: float = 300.0
+    """How long the ICE may run above its continuous power (Rotax 915 iS: take-off power for
+    5 min); the time is given back 1:1 while the ICE runs below 90 % of its continuous power or
+    is stopped (assumption: the manual gives no recovery rule)."""
     generator_efficiency: float = 0.95
     """Generator and its rectifier, shaft to DC bus (assumption: a permanent-magnet machine of
     HYPSTAIR's >5 kW/kg class is typically 95-97 % efficient)."""
@@ -190,8 +269,21 @@ class IceParams:
     """Usable fuel (assumption: ~62 L, the hybrid carries less fuel than the 210 L piston Panthera)."""
 
     def __post_init__(self) -> None:
-        for name in ("rated_W", "generator_rated_W", "tau_s", "fuel_lhv_J_kg", "fuel_capacity_kg"):
+        for name in (
+            "rated_W",
+            "generator_rated_W",
+            "tau_s",
+            "fuel_lhv_J_kg",
+            "fuel_capacity_kg",
+            "takeoff_time_s",
+        ):
             require(_finite_pos(getattr(self, name)), name, getattr(self, name), "> 0")
+        require(
+            _finite_pos(self.continuous_W) and self.continuous_W <= self.rated_W,
+            "continuous_W",
+            self.continuous_W,
+            "in (0, rated_W]",
+        )
         require(
             _finite_pos(self.generator_efficiency) and self.generator_efficiency <= 1.0,
             "generator_efficiency",
@@ -213,18 +305,26 @@ class IceParams:
 
     @property
     def electrical_rated_W(self) -> float:
-        """What ICE and generator together can give the DC bus."""
+        """What ICE and generator together can give the DC bus at the take-off power."""
         return min(self.generator_rated_W, self.rated_W * self.generator_efficiency)
+
+    @property
+    def electrical_continuous_W(self) -> float:
+        """What ICE and generator together can give the DC bus for good."""
+        return min(self.generator_rated_W, self.continuous_W * self.generator_efficiency)
 
 
 @dataclass(frozen=True, slots=True)
 class MotorParams:
     """Propeller motor and inverter.
 
-    Ratings: 200 kW take-off, 150 kW continuous (HYPSTAIR press release). Losses: a polynomial
-    in shaft power, loss = k1 |P| + k2 P^2 (copper losses ~ P^2, switching and iron ~ |P|),
-    giving 95.2 % at 150 kW and 94.3 % at 200 kW for motor and inverter together (assumption:
-    typical of permanent-magnet aircraft drives). The same law holds in regeneration.
+    Ratings: 200 kW take-off, 150 kW continuous (HYPSTAIR press release). Losses
+    (`powertrain/motor.py`): loss = P0 + k1 |P| + k2 P^2 while the drive is active, Larminie &
+    Lowry's motor loss model at the governed speed (no-load iron, windage and constant losses
+    P0, inverter losses ~ current, copper ~ torque^2). The coefficients are assumptions: they
+    give 94.5 % at 150 kW, 93.8 % at 200 kW and 82 % at 10 kW for motor and inverter together.
+    The same law holds in regeneration. The aircraft's side (`aircraft/model.py`) reads its
+    rating, torque limit and regeneration cut-off from this class too.
     """
 
     takeoff_W: float = 200e3
@@ -233,7 +333,10 @@ class MotorParams:
     """Continuous rating, 150 kW (HYPSTAIR press release)."""
     takeoff_time_s: float = 300.0
     """How long the take-off rating may be used: the usual 5 min take-off limit (assumption)."""
-    loss_k1: float = 0.02
+    loss_p0_W: float = 2000.0
+    """No-load loss of the spinning drive (iron, windage, inverter idle), 1.3 % of the 150 kW
+    continuous rating (assumption; unknown within about 1-3 kW, issue 19)."""
+    loss_k1: float = 0.015
     """Loss proportional to |shaft power| (assumption)."""
     loss_k2_per_W: float = 2.0e-7
     """Loss proportional to shaft power squared, 1/W (assumption: 4.5 kW at 150 kW)."""
@@ -252,6 +355,9 @@ class MotorParams:
     regen_min_tas_m_s: float = 25.0
     """No regeneration below this airspeed (assumption: below the approach speed the
     windmilling power is negligible)."""
+    max_torque_N_m: float = 900.0
+    """Peak torque of the direct-drive motor (assumption): 200 kW is available from 2120 rpm up
+    (the propeller governs at 2600 rpm, 735 N m at full power)."""
 
     def __post_init__(self) -> None:
         for name in (
@@ -260,6 +366,7 @@ class MotorParams:
             "takeoff_time_s",
             "propeller_diameter_m",
             "air_density_kg_m3",
+            "max_torque_N_m",
         ):
             require(_finite_pos(getattr(self, name)), name, getattr(self, name), "> 0")
         require(
@@ -269,6 +376,12 @@ class MotorParams:
             "<= takeoff_W",
         )
         require(
+            _finite_nonneg(self.loss_p0_W) and self.loss_p0_W < 0.1 * self.continuous_W,
+            "loss_p0_W",
+            self.loss_p0_W,
+            ">= 0 and below 10 % of the continuous rating",
+        )
+        require(
             _finite_nonneg(self.loss_k1) and self.loss_k1 < 0.5,
             "loss_k1",
             self.loss_k1,
@@ -276,7 +389,9 @@ class MotorParams:
         )
         require(
             _finite_nonneg(self.loss_k2_per_W)
-            and (1.0 - self.loss_k1) ** 2 - 4.0 * self.loss_k2_per_W * self.takeoff_W > 0,
+            and (1.0 - self.loss_k1) ** 2
+            - 4.0 * self.loss_k2_per_W * (self.takeoff_W + self.loss_p0_W)
+            > 0,
             "loss_k2_per_W",
             self.loss_k2_per_W,
             ">= 0 and small enough that regeneration at the take-off rating still yields power",
