@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import math
 import signal
 import sys
 import threading
@@ -42,6 +41,7 @@ from cosim.clock import TICK_HZ
 from cosim.errors import ParameterError, require
 from cosim.links import Pacer
 from cosim.messages import DeviceInfo, HapticScene, LeverIntent, LeverState
+from cosim.scene_bounds import bound_problems
 
 DEFAULT_STATE_RATE_HZ = 200.0
 """State rate of the simulated device (the protocol allows 100-1000 Hz; 200 Hz = 50 ticks)."""
@@ -53,54 +53,27 @@ class LeverDevice(Protocol):
     def state(self, t_s: float = ..., seq: int = ..., step: int = ...) -> LeverState: ...
 
 
-def _finite_nonneg(x: float) -> bool:
-    return math.isfinite(x) and x >= 0.0
-
-
 def scene_problems(scene: HapticScene, info: DeviceInfo) -> str:
     """Why `scene` is not one this device accepts ("" if it is acceptable).
 
     Structure and types are checked by decoding (cosim.messages.decode); this adds what the
-    protocol requires of the values: widths > 0, magnitudes >= 0, at most `max_bumps` bumps,
-    only patterns the device renders. Magnitudes above the force limit are acceptable: the
-    device clamps the sum of the patterns to `force_limit_N`.
+    protocol requires of the values: every value within its bounds (cosim.scene_bounds: a
+    scene outside them is rejected whole), at most `max_bumps` bumps, only patterns the device
+    renders. Magnitudes above the force limit (within the bounds) are acceptable: the device
+    clamps the sum of the patterns to `force_limit_N`.
     """
-    problems = []
+    problems = bound_problems(scene)
     names = set(info.patterns)
-    f = scene.friction
-    if f is not None:
-        if "friction" not in names:
-            problems.append("friction not supported")
-        for name in ("coulomb_N", "stiction_N", "viscous_N_s_m", "spring_N_m"):
-            if not _finite_nonneg(getattr(f, name)):
-                problems.append(f"friction.{name} must be >= 0")
-        if not f.stuck_band_m_s > 0:
-            problems.append("friction.stuck_band_m_s must be > 0")
+    if scene.friction is not None and "friction" not in names:
+        problems.append("friction not supported")
     if scene.bumps and "bump" not in names:
         problems.append("bump not supported")
     if len(scene.bumps) > info.max_bumps:
         problems.append(f"{len(scene.bumps)} bumps, at most {info.max_bumps}")
-    for i, b in enumerate(scene.bumps):
-        if not b.width_m > 0:
-            problems.append(f"bumps[{i}].width_m must be > 0")
-        if not _finite_nonneg(b.max_N):
-            problems.append(f"bumps[{i}].max_N must be >= 0")
-    g = scene.graininess
-    if g is not None:
-        if "graininess" not in names:
-            problems.append("graininess not supported")
-        if not g.width_m > 0:
-            problems.append("graininess.width_m must be > 0")
-        if not _finite_nonneg(g.max_N):
-            problems.append("graininess.max_N must be >= 0")
-        if not g.end_m >= g.start_m:
-            problems.append("graininess.end_m must be >= start_m")
-    r = scene.return_force
-    if r is not None:
-        if "return_force" not in names:
-            problems.append("return_force not supported")
-        if not _finite_nonneg(r.force_N):
-            problems.append("return_force.force_N must be >= 0")
+    if scene.graininess is not None and "graininess" not in names:
+        problems.append("graininess not supported")
+    if scene.return_force is not None and "return_force" not in names:
+        problems.append("return_force not supported")
     return "; ".join(problems)
 
 

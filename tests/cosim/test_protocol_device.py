@@ -102,14 +102,40 @@ def test_valid_scenes_have_no_problems():
 @pytest.mark.parametrize(
     ("scene", "reason"),
     [
-        (HapticScene(bumps=(Bump(width_m=0.0),)), "bumps[0].width_m must be > 0"),
-        (HapticScene(bumps=(Bump(max_N=-1.0),)), "bumps[0].max_N must be >= 0"),
+        (HapticScene(bumps=(Bump(width_m=0.0),)), "bumps[0].width_m=0.0 outside [0.0001, 10] m"),
+        (HapticScene(bumps=(Bump(max_N=-1.0),)), "bumps[0].max_N=-1.0 outside [0, 10000] N"),
         (HapticScene(bumps=(Bump(),) * 5), "5 bumps, at most 4"),
-        (HapticScene(graininess=Graininess(width_m=-0.004)), "graininess.width_m must be > 0"),
-        (HapticScene(graininess=Graininess(start_m=0.1, end_m=0.0)), "end_m must be >= start_m"),
-        (HapticScene(return_force=ReturnForce(force_N=-3.0)), "return_force.force_N must be >= 0"),
-        (HapticScene(friction=Friction(stuck_band_m_s=0.0)), "stuck_band_m_s must be > 0"),
-        (HapticScene(friction=Friction(coulomb_N=-1.0)), "friction.coulomb_N must be >= 0"),
+        (
+            HapticScene(graininess=Graininess(width_m=-0.004)),
+            "graininess.width_m=-0.004 outside [0.0001, 10] m",
+        ),
+        (
+            HapticScene(graininess=Graininess(start_m=0.1, end_m=0.0)),
+            "graininess.end_m=0.0 below start_m=0.1",
+        ),
+        (
+            HapticScene(return_force=ReturnForce(force_N=-3.0)),
+            "return_force.force_N=-3.0 outside [0, 10000] N",
+        ),
+        (
+            HapticScene(friction=Friction(stuck_band_m_s=0.0)),
+            "friction.stuck_band_m_s=0.0 outside [1e-05, 10] m/s",
+        ),
+        (
+            HapticScene(friction=Friction(coulomb_N=-1.0)),
+            "friction.coulomb_N=-1.0 outside [0, 10000] N",
+        ),
+        # the values that overflowed a device that checked only "> 0" and ">= 0"
+        (
+            HapticScene(graininess=Graininess(width_m=1e-320)),
+            "graininess.width_m=1e-320 outside [0.0001, 10] m",
+        ),
+        (HapticScene(bumps=(Bump(max_N=1.7e308),) * 3), "bumps[2].max_N=1.7e+308 outside"),
+        (
+            HapticScene(friction=Friction(spring_N_m=0.0)),
+            "friction.spring_N_m=0.0 outside (0, 1e+07]",
+        ),
+        (HapticScene(return_force=ReturnForce(onset_m=11.0)), "return_force.onset_m=11.0 outside"),
     ],
 )
 def test_invalid_scene_values_are_named(scene, reason):
