@@ -8,23 +8,31 @@ gives the same results as in-process. Every run is recorded (MCAP) unless `--no-
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
+import re
 import signal
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 from cosim.errors import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from cosim.scenario import builtin_names
+
     p = sub.add_parser(
         "run",
         help="fly a mission scenario (default: the built-in mission, real time, web view)",
         description=(
             "Fly a mission scenario: the aircraft (JSBSim), the powertrain and the haptic lever. "
-            "SCENARIO is a TOML file or a built-in name (default, short); none = the built-in "
-            "default mission. Fields: docs/scenarios.md."
+            f"SCENARIO is a TOML file or a built-in name ({', '.join(builtin_names())}); none = "
+            "the built-in default mission. Fields: docs/scenarios.md. With a real lever "
+            "(docs/lever-protocol.md): `cosim run --lever external` (or the `external` "
+            "scenario) starts the host and the cue logic; the device connects to the host's "
+            "endpoint. Start nothing else on the run: one device and one scene sender a run."
         ),
     )
     p.add_argument("scenario", nargs="?", default=None, metavar="SCENARIO")
@@ -40,6 +48,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         type=float,
         default=1.0,
         help="real-time speed factor (realtime mode): 10 = ten times faster than real time",
+    )
+    p.add_argument(
+        "--lever",
+        choices=("sim", "external"),
+        default=None,
+        help="sim: the simulated lever (the scenario's pilot moves it); external: a real lever "
+        "device on the bus sets the power (real time only). Default: as the scenario says "
+        "(`external` for the external scenario, else sim)",
+    )
+    p.add_argument(
+        "--run",
+        default="default",
+        metavar="ID",
+        help="run id: every key lives under flightdeck/<ID>/ (two runs can share a network); "
+        "give the same --run to the device, `cosim web` and `cosim check-lever`",
     )
     p.add_argument("--no-web", action="store_true", help="do not start the browser view")
     p.add_argument("--web-port", type=int, default=8080, help="port of the browser view")
@@ -81,6 +104,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _with_lever(scenario: Any, lever: str | None) -> Any:
+    """The scenario flown with `--lever`: external makes a real lever's position the demand."""
+    if lever is None or (lever == "external") == (scenario.pilot == "external"):
+        return scenario
+    if lever == "external":
+        return dataclasses.replace(scenario, pilot="external")
+    raise UserError(
+        f"--lever sim: scenario {scenario.source} is flown by a real lever (lever.pilot = "
+        "'external'); fly another scenario with the simulated lever"
+    )
+
+
 def _on_sigterm(signum, frame):  # pragma: no cover - exercised by the interrupt test
     raise KeyboardInterrupt
 
@@ -89,7 +124,9 @@ def run(args: argparse.Namespace) -> int:
     from cosim.mission import MissionInterrupted, run_mission
     from cosim.scenario import load_scenario
 
-    scenario = load_scenario(args.scenario)  # checked whole before anything starts
+    scenario = _with_lever(load_scenario(args.scenario), args.lever)  # checked whole first
+    if not re.fullmatch(r"[A-Za-z0-9_\-]{1,64}", args.run):
+        raise UserError(f"--run {args.run!r}: must be 1-64 of [A-Za-z0-9_-] (a key segment)")
     if not (0.01 <= args.speed <= 1000):
         raise UserError(f"--speed {args.speed:g}: must be in [0.01, 1000]")
     if args.max_time is not None and not args.max_time > 0:
@@ -113,6 +150,13 @@ def run(args: argparse.Namespace) -> int:
         )
         if url:
             print(f"cosim: web view at {url}", file=sys.stderr)
+        if scenario.pilot == "external":
+            print(
+                f"cosim: waiting for the lever device on {info.get('bus_endpoint')} "
+                f"(its token flightdeck/{args.run}/alive/device); until then the power demand "
+                "is held at idle",
+                file=sys.stderr,
+            )
         if record:
             print(f"cosim: recording to {record}", file=sys.stderr)
 
@@ -127,6 +171,7 @@ def run(args: argparse.Namespace) -> int:
             web_port=args.web_port,
             max_time_s=args.max_time,
             on_start=started,
+            run_id=args.run,
             listen=args.listen,
             connect=tuple(args.connect or ()),
             lease_ms=args.lease,
