@@ -724,6 +724,16 @@ class Bus:
         """Watch `alive/<who>` ("*" for everyone)."""
         return LivelinessWatch(self.session, self.keys.alive(who), on_change)
 
+    def present(self, who: str, timeout_s: float = 0.5) -> bool:
+        """Is a liveliness token `alive/<who>` held by any session this one reaches? (A query:
+        tokens of the same key from several sessions answer as one, so this tells "someone",
+        never "how many".)"""
+        try:
+            replies = self.session.liveliness().get(self.keys.alive(who), timeout=timeout_s)
+            return any(r.ok is not None for r in replies)
+        except zenoh.ZError:
+            return False
+
     def queryable(self, key: str, reply: Callable[[], msgspec.Struct]) -> Any:
         """Answer queries on `key` with `reply()` encoded as JSON."""
 

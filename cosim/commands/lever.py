@@ -73,6 +73,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _refuse_a_second_controller(bus: busmod.Bus, host_wait_s: float = 1.0) -> None:
+    """One scene sender a run: stop here if another lever controller holds alive/lever.
+
+    Waits up to `host_wait_s` for the host's token first (the link to the host is up then, so
+    the query reaches every process of the run); a controller started before its host is not
+    seen here, and the host reports a second scene sender on lever/scene instead."""
+    watch = bus.watch("host")
+    try:
+        watch.wait_alive(host_wait_s)
+    finally:
+        watch.undeclare()
+    if bus.present("lever"):
+        raise UserError(
+            f"another lever controller is on run {bus.cfg.run!r} ({bus.keys.alive('lever')} "
+            "is held): one scene sender a run. `cosim run` starts its own (`cosim run --lever "
+            "external` for a real lever): stop the other one, or give this one another --run"
+        )
+
+
 def run(args: argparse.Namespace) -> int:
     from lever.node import LeverNode, NodeParams
 
@@ -98,6 +117,7 @@ def run(args: argparse.Namespace) -> int:
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
     try:
         with busmod.open_bus(cfg) as bus:
+            _refuse_a_second_controller(bus)
             node = LeverNode(bus, params)
             print(
                 f"cosim lever: {params.mode}, device {params.device}, run {cfg.run}, "
