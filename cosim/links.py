@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from cosim.bus import Bus, BusConfig, open_bus
+from cosim.device_watch import DeviceWatch
 from cosim.messages import (
     Event,
     HapticScene,
@@ -488,6 +489,8 @@ class RealtimeLink(_BusLink):
 
     A state older than `stale_s` (wall clock) or a missing token gives None (the host's
     fail-safe takes over). `lag`: wall time from a request to the scene computed from it.
+    `watch_device`: the state also passes the device checks of cosim.device_watch (the
+    device's token, its info, one state source, the position within the stroke).
     """
 
     def __init__(
@@ -497,15 +500,21 @@ class RealtimeLink(_BusLink):
         stale_s: float = 0.1,
         publish_powertrain: bool = True,
         priority: bool = True,
+        watch_device: bool = True,
     ) -> None:
         super().__init__(bus, reliable=False, publish_powertrain=publish_powertrain)
+        self.device = DeviceWatch(self.bus) if watch_device else None
         self._lease = _PriorityLease() if priority else None
         """The exchanging thread runs in SCHED_RR while it exchanges (see raise_priority: a
         Pacer demotes it if the loop saturates, e.g. at a high speed factor; the lease when
         the exchanges stop)."""
         self.stale_s = stale_s
         self.stale_count = 0
-        self._states = self.bus.subscriber(self.bus.keys.state, LeverState, ring=8)
+        self._states = self.bus.subscriber(
+            self.bus.keys.state,
+            LeverState,
+            callback=self.device.on_state if self.device is not None else None,
+        )
         self._sent_wall: dict[float, float] = {}
         """Request time t_s -> perf_counter() when it was sent (the newest 1000)."""
         self._lag_s: list[float] = []
@@ -515,6 +524,8 @@ class RealtimeLink(_BusLink):
 
     def _on_scene(self, scene: HapticScene, key: str) -> None:
         """A scene is labelled with the time of the request it answered: the round trip."""
+        if self.device is not None:
+            self.device.on_scene(scene, key)
         sent = self._sent_wall.pop(scene.t_s, None)
         if sent is not None:
             self._lag_s.append(time.perf_counter() - sent)
@@ -553,9 +564,27 @@ class RealtimeLink(_BusLink):
                 with self._lock:
                     self._down(f"lever state older than {self.stale_s} s")
             return None
+        why = self.device.check(t_s, state) if self.device is not None else ""
+        if why:
+            with self._lock:
+                self._down(why)
+            return None
         self._mark_up(t_s)
         self.last_state = state
         return state
+
+    @property
+    def healthy(self) -> bool:
+        return super().healthy and (self.device is None or self.device.alive())
+
+    def pop_events(self) -> list[Event]:
+        out = super().pop_events()
+        return out + self.device.pop_events() if self.device is not None else out
+
+    def close(self) -> None:
+        if self.device is not None:
+            self.device.close()
+        super().close()
 
     def _inputs(self) -> tuple[Any, ...]:
         return (self._states, self._scenes)
@@ -573,4 +602,6 @@ class RealtimeLink(_BusLink):
     def stats(self) -> dict[str, Any]:
         out = super().stats()
         out.update(mode="realtime", stale=self.stale_count, **self.lag_stats())
+        if self.device is not None:
+            out.update(self.device.stats())
         return out
