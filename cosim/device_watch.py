@@ -68,7 +68,8 @@ class DeviceWatch:
         self.rate_Hz: float | None = None
         self._t_s = 0.0
         self._n_states = 0
-        self._window_t0 = clock()
+        self._window_t0: float | None = None
+        """Start of the rate window: the first state after the device (re)appeared."""
         self._rate_bad = False
         self._out_of_range = False
         self._second_scene_s = -1e18
@@ -81,6 +82,8 @@ class DeviceWatch:
     # ---------------------------------------------------------------- fed by Zenoh's thread
 
     def _on_token(self, key: str, alive: bool) -> None:
+        with self._lock:
+            self._window_t0 = None  # a window across a loss or a restart is no rate
         if alive:
             self._event("device_up", f"{key} declared")
         else:
@@ -89,7 +92,10 @@ class DeviceWatch:
     def on_state(self, state: LeverState, key: str) -> None:
         self.states.see(state.seq)
         with self._lock:
-            self._n_states += 1
+            if self._window_t0 is None:
+                self._window_t0, self._n_states = self._clock(), 0
+            else:
+                self._n_states += 1
 
     def on_scene(self, scene: HapticScene, key: str) -> None:
         self.scenes.see(scene.seq)
@@ -171,11 +177,12 @@ class DeviceWatch:
                     "device, or give it another --run",
                     n,
                 )
-        if now - self._window_t0 >= self.rate_window_s:
-            with self._lock:
-                n, self._n_states = self._n_states, 0
-            span, self._window_t0 = now - self._window_t0, now
-            self._judge_rate(n / span, n)
+        with self._lock:
+            t0 = self._window_t0
+            if t0 is None or now - t0 < self.rate_window_s:
+                return
+            n, self._n_states, self._window_t0 = self._n_states, 0, now
+        self._judge_rate(n / (now - t0), n)
 
     def _judge_rate(self, rate_Hz: float, n: int) -> None:
         info = self.info

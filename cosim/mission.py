@@ -696,7 +696,8 @@ class _Host:
                     flow_steps[fc] += 1
                 if scene is not None:
                     for c in scene.cues:
-                        cue_steps[c] += 1
+                        if c in cue_steps:  # a foreign scene's names (a second sender) are not ours
+                            cue_steps[c] += 1
                 if pt_state.soc_norm < soc_min:
                     soc_min = pt_state.soc_norm
                 if lever_state is not None:

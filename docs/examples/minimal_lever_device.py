@@ -13,10 +13,17 @@ What the protocol requires of a device, and where it is done here:
     (zero pattern force) so that the pattern force is gone within 100 ms of the last valid
     scene (`pattern_level`);
   - a force limit (`FORCE_LIMIT_N`) and zero force on a non-finite value (`render_force_N`);
-  - publish `lever/state` at `state_rate_Hz`, answer `lever/info`, hold `alive/device`.
+  - fault bits: `scene_timeout` while the watchdog has tripped, `motor_disabled` (latched)
+    after a non-finite force (`faults`);
+  - publish `lever/state` at `state_rate_Hz`, answer `lever/info`, hold `alive/device`;
+  - a 500 ms link lease, so that the host sees a hung device lost within 0.5 s (Zenoh's
+    default is 10 s), a listen endpoint in peer mode, and in client mode a retry of the
+    session's opening until the host is up (`zenoh_config`, `open_session`).
 
-Run:  python minimal_lever_device.py --connect tcp/127.0.0.1:7447
-Check: cosim check-lever --listen tcp/127.0.0.1:7447
+Fly it:  cosim run --lever external       (the host listens on tcp/127.0.0.1:7447)
+         python minimal_lever_device.py --connect tcp/127.0.0.1:7447
+Check:   cosim check-lever                (instead of `cosim run`, never beside it)
+         python minimal_lever_device.py --connect tcp/127.0.0.1:7447
 """
 
 from __future__ import annotations
@@ -44,16 +51,34 @@ SLEW_N_S = 2000.0
 """Largest rate of change of the rendered force (a bounded ramp on every change of level)."""
 MAX_BUMPS = 4
 PATTERNS = ("friction", "bump", "graininess", "return_force")
+LEASE_MS = 500
+"""Zenoh link lease (`transport/link/tx/lease`): a hung device is dropped after this long."""
+
+# The bounds of a scene's values (docs/lever-protocol.md, "Bounds of a scene"): a scene with
+# a value outside them is invalid, dropped whole. They keep every sum finite.
+FORCE_RANGE_N = (0.0, 1e4)
+VISCOUS_RANGE_N_S_M = (0.0, 1e4)
+SPRING_RANGE_N_M = (0.0, 1e7)  # exclusive at 0
+STUCK_BAND_RANGE_M_S = (1e-5, 10.0)
+WIDTH_RANGE_M = (1e-4, 10.0)
+POSITION_RANGE_M = (-10.0, 10.0)
+
+# Fault bits (docs/lever-protocol.md, section 7)
+MOTOR_DISABLED = 0x02
+SCENE_TIMEOUT = 0x20
 
 
 # ----------------------------------------------------------------------------- validation
 
 
-def _num(obj: dict, name: str, lo: float, hi: float) -> float:
+def _num(obj: dict, name: str, rng: tuple[float, float], lo_open: bool = False) -> float:
+    if not isinstance(obj, dict):
+        raise ValueError("a pattern is not a JSON object")
     v = obj.get(name)
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise ValueError(f"{name} is not a finite number")
-    if not lo <= v <= hi:
+    lo, hi = rng
+    if not ((lo < v) if lo_open else (lo <= v)) or not v <= hi:
         raise ValueError(f"{name}={v} outside [{lo}, {hi}]")
     return float(v)
 
@@ -66,16 +91,19 @@ def parse_scene(payload: bytes) -> dict:
         raise ValueError(f"not JSON: {exc}") from None
     if not isinstance(scene, dict):
         raise ValueError("not a JSON object")
-    if scene.get("schema") != SCHEMA:
-        raise ValueError(f"schema {scene.get('schema')!r} is not {SCHEMA}")
-    big = 1e6
+    schema = scene.get("schema")
+    if type(schema) is not int or schema != SCHEMA:  # an integer literal: 1, not 1.0 or "1"
+        raise ValueError(f"schema {schema!r} is not {SCHEMA}")
+    F, P = FORCE_RANGE_N, POSITION_RANGE_M
     out: dict = {"friction": None, "bumps": [], "graininess": None, "return_force": None}
     f = scene.get("friction")
     if f is not None:
         out["friction"] = {
-            "coulomb_N": _num(f, "coulomb_N", 0.0, big),
-            "viscous_N_s_m": _num(f, "viscous_N_s_m", 0.0, big),
-            "stuck_band_m_s": _num(f, "stuck_band_m_s", 0.0, big),
+            "coulomb_N": _num(f, "coulomb_N", F),
+            "stiction_N": _num(f, "stiction_N", F),
+            "viscous_N_s_m": _num(f, "viscous_N_s_m", VISCOUS_RANGE_N_S_M),
+            "stuck_band_m_s": _num(f, "stuck_band_m_s", STUCK_BAND_RANGE_M_S),
+            "spring_N_m": _num(f, "spring_N_m", SPRING_RANGE_N_M, lo_open=True),
         }
     bumps = scene.get("bumps", [])
     if not isinstance(bumps, list) or len(bumps) > MAX_BUMPS:
@@ -83,24 +111,26 @@ def parse_scene(payload: bytes) -> dict:
     for b in bumps:
         out["bumps"].append(
             {
-                "center_m": _num(b, "center_m", -big, big),
-                "width_m": _num(b, "width_m", 1e-6, big),
-                "max_N": _num(b, "max_N", 0.0, big),
+                "center_m": _num(b, "center_m", P),
+                "width_m": _num(b, "width_m", WIDTH_RANGE_M),
+                "max_N": _num(b, "max_N", F),
             }
         )
     g = scene.get("graininess")
     if g is not None:
         out["graininess"] = {
-            "max_N": _num(g, "max_N", 0.0, big),
-            "width_m": _num(g, "width_m", 1e-6, big),
-            "start_m": _num(g, "start_m", -big, big),
-            "end_m": _num(g, "end_m", -big, big),
+            "max_N": _num(g, "max_N", F),
+            "width_m": _num(g, "width_m", WIDTH_RANGE_M),
+            "start_m": _num(g, "start_m", P),
+            "end_m": _num(g, "end_m", P),
         }
+        if out["graininess"]["end_m"] < out["graininess"]["start_m"]:
+            raise ValueError("graininess.end_m below start_m")
     r = scene.get("return_force")
     if r is not None:
         out["return_force"] = {
-            "force_N": _num(r, "force_N", 0.0, big),
-            "onset_m": _num(r, "onset_m", -big, big),
+            "force_N": _num(r, "force_N", F),
+            "onset_m": _num(r, "onset_m", P),
         }
     return out
 
@@ -176,6 +206,8 @@ class MinimalLever:
         self.level = 0.0
         self.force_ref_N = 0.0
         self.rejected = 0
+        self.faults = 0
+        """Fault bits of the next state: MOTOR_DISABLED latched, SCENE_TIMEOUT while fading."""
         self.seq = 0
         self.t0 = time.monotonic()
 
@@ -220,6 +252,8 @@ class MinimalLever:
     def pattern_level(self, now_s: float, dt_s: float) -> float:
         """1 while scenes are fresh; after the watchdog trips, ramps to 0 over FADE_S."""
         fresh = now_s - self.scene_rx_s <= SCENE_TIMEOUT_S
+        if not fresh and self.scene is not None:
+            self.faults |= SCENE_TIMEOUT  # the watchdog has tripped: fading to neutral
         target = 1.0 if fresh else 0.0
         step = dt_s / FADE_S
         self.level = (
@@ -235,8 +269,10 @@ class MinimalLever:
             scene = self.scene
         level = self.pattern_level(now_s, dt_s)
         target = level * pattern_force_N(scene, x, v) if scene is not None and level > 0 else 0.0
-        if not math.isfinite(target):
-            target = 0.0  # zero force on NaN / inf
+        if not math.isfinite(target) or self.faults & MOTOR_DISABLED:
+            self.faults |= MOTOR_DISABLED  # zero force on NaN / inf, latched
+            self.force_ref_N = 0.0
+            return 0.0
         target = min(max(target, -FORCE_LIMIT_N), FORCE_LIMIT_N)
         dmax = SLEW_N_S * dt_s
         self.force_ref_N += min(max(target - self.force_ref_N, -dmax), dmax)
@@ -246,6 +282,7 @@ class MinimalLever:
 
     def state(self, now_s: float) -> dict:
         self.seq += 1
+        faults, self.faults = self.faults, self.faults & MOTOR_DISABLED  # latched bits stay
         return {
             "schema": SCHEMA,
             "seq": self.seq,
@@ -255,7 +292,7 @@ class MinimalLever:
             "force_meas_N": self.hw.read_force_N(),
             "force_ref_N": self.force_ref_N,
             "motor_force_N": self.hw.motor_N,
-            "faults": 0,
+            "faults": faults,
             "step": -1,
         }
 
@@ -286,22 +323,49 @@ class MinimalLever:
                 s.undeclare()
 
 
+def zenoh_config(
+    mode: str = "peer",
+    connect: list[str] | None = None,
+    listen: list[str] | None = None,
+    config_file: str | None = None,
+) -> zenoh.Config:
+    """The session's config as the protocol asks (docs/lever-protocol.md, section 1)."""
+    conf = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
+    conf.insert_json5("mode", json.dumps(mode))
+    if not config_file:
+        conf.insert_json5("scouting/multicast/enabled", "false")
+        if mode == "peer":  # a peer without a listen endpoint cannot be reached by others
+            conf.insert_json5("listen/endpoints", json.dumps(listen or ["tcp/127.0.0.1:0"]))
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps(connect))
+    # the host sees a hung device lost after the lease: 500 ms, not Zenoh's default 10 s
+    conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
+    conf.insert_json5("transport/link/tx/keep_alive", "4")
+    return conf
+
+
+def open_session(conf: zenoh.Config, retry_s: float = 0.5) -> zenoh.Session:
+    """Open the session; a client retries until the host (or router) it connects to is up."""
+    while True:
+        try:
+            return zenoh.open(conf)
+        except zenoh.ZError as exc:
+            print(f"minimal lever: {exc}; retrying in {retry_s:g} s", flush=True)
+            time.sleep(retry_s)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--run", default="default")
     ap.add_argument("--connect", action="append", default=[], metavar="ENDPOINT")
     ap.add_argument("--listen", action="append", default=[], metavar="ENDPOINT")
+    ap.add_argument("--mode", choices=("peer", "client"), default="peer", help="Zenoh mode")
     ap.add_argument("--rate", type=float, default=200.0, help="state rate in Hz (100-1000)")
     ap.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
     ap.add_argument("--config", default=None, help="a Zenoh JSON5 config file")
     args = ap.parse_args()
-    conf = zenoh.Config.from_file(args.config) if args.config else zenoh.Config()
-    if not args.config:
-        conf.insert_json5("scouting/multicast/enabled", "false")
-        conf.insert_json5("listen/endpoints", json.dumps(args.listen or ["tcp/127.0.0.1:0"]))
-    if args.connect:
-        conf.insert_json5("connect/endpoints", json.dumps(args.connect))
-    with zenoh.open(conf) as session, contextlib.suppress(KeyboardInterrupt):
+    conf = zenoh_config(args.mode, args.connect, args.listen, args.config)
+    with contextlib.suppress(KeyboardInterrupt), open_session(conf) as session:
         MinimalLever(args.run, args.rate).run(session, args.duration)
 
 

@@ -1,8 +1,10 @@
-"""A device written from docs/lever-protocol.md alone flies `cosim run external` over the bus.
+"""The README's real-lever recipe: `cosim run --lever external` and a device, nothing else.
 
 The minimal example device (plain Python + zenoh, no project imports) connects to the host's
 endpoint; the lever controller runs the cue logic only. Its states must reach the host, the
 scenes must reach it, and its lever position must become the power demand (lever/mapping.py).
+There is one scene sender and one state source on the run; a second `cosim lever` (the old
+recipe's extra step) is refused.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ def test_minimal_device_flies_the_external_scenario(tmp_path):
     endpoint = f"tcp/127.0.0.1:{port}"
     rec = tmp_path / "external.mcap"
     host = subprocess.Popen(
-        [sys.executable, "-m", "cosim", "run", "external", "--no-web", "--listen", endpoint,
+        [sys.executable, "-m", "cosim", "run", "--lever", "external", "--no-web", "--listen", endpoint,
          "--max-time", "14", "--record", str(rec), "--json"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
@@ -45,9 +47,18 @@ def test_minimal_device_flies_the_external_scenario(tmp_path):
         )  # fmt: skip
         # a person's hand on the example device: its stand-in handle follows lever/intent
         target_m = 0.120
+        second = None
         with open_bus(BusConfig(connect=(endpoint,))) as bus:
             pub = bus.publisher(bus.keys.intent, LeverIntent)
+            t_second = time.monotonic() + 4.0
             while host.poll() is None:
+                if second is None and time.monotonic() > t_second:
+                    # the old README's extra step: a second lever controller on the run
+                    second = subprocess.run(
+                        [sys.executable, "-m", "cosim", "lever", "--mode", "realtime",
+                         "--device", "external", "--connect", endpoint, "--duration", "5"],
+                        capture_output=True, text=True, timeout=60,
+                    )  # fmt: skip
                 pub.put(LeverIntent(position_m=target_m, source="test"))
                 time.sleep(0.05)
         out, err = host.communicate(timeout=60)
@@ -57,7 +68,13 @@ def test_minimal_device_flies_the_external_scenario(tmp_path):
                 p.terminate()
                 p.wait(timeout=10)
     assert host.returncode == 0, err
+    assert second is not None and second.returncode == 2, second
+    assert "another lever controller is on run 'default'" in second.stderr
+    assert "Traceback" not in second.stderr
     summary = json.loads(out)
+    link = summary["bus"]["link"]
+    assert link["scene_senders_max"] == 1 and link["state_sources_max"] == 1
+    assert link["device"] == "minimal-example minimal-0001" and link["positions_rejected"] == 0
     keys = summary["bus"]["messages"]["keys"]
     assert keys["flightdeck/default/lever/state"]["received"] > 500
     assert keys["flightdeck/default/lever/scene"]["received"] > 100

@@ -1,0 +1,219 @@
+"""The host checks the lever device it flies: its token, its position range, one device a run.
+
+Real processes on loopback: `cosim run --lever external` (the README's recipe) and a device
+from tests/cosim/bad_lever_device.py (the minimal example with one fault) or the example
+itself; the test process watches the bus as an observer and plays the pilot's hand (the
+example's stand-in handle follows lever/intent).
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from cosim.bus import BusConfig, open_bus
+from cosim.messages import Event, HapticScene, LeverIntent, PowertrainState
+from cosim.recording import read_recording
+from lever.mapping import PowerLeverMap
+from tests.conftest import free_port
+
+ROOT = Path(__file__).resolve().parents[2]
+BAD = Path(__file__).with_name("bad_lever_device.py")
+EXAMPLE = ROOT / "docs" / "examples" / "minimal_lever_device.py"
+TARGET_M = 0.120
+"""Where the hand holds the lever: 120 mm demands ~156 kW (lever/mapping.py)."""
+
+pytestmark = [pytest.mark.bus, pytest.mark.slow]
+
+
+class Flight:
+    """`cosim run --lever external` on a free port, a device, and an observer on the bus."""
+
+    def __init__(
+        self,
+        tmp_path: Path,
+        device_cmd: list[str],
+        max_time_s: float = 12.0,
+        extra_scenes_after_s: float | None = None,
+    ) -> None:
+        self.extra_scenes_after_s = extra_scenes_after_s
+        """From this long after the start on, the observer sends scenes too (a second sender)."""
+        self.endpoint = f"tcp/127.0.0.1:{free_port()}"
+        self.rec = tmp_path / "flight.mcap"
+        self.host = subprocess.Popen(
+            [sys.executable, "-m", "cosim", "run", "--lever", "external", "--no-web",
+             "--listen", self.endpoint, "--max-time", str(max_time_s), "--record",
+             str(self.rec), "--json"],
+            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        )  # fmt: skip
+        self.device_cmd = [*device_cmd, "--connect", self.endpoint]
+        self.device: subprocess.Popen | None = None
+        self.events: list[tuple[float, Event]] = []
+        self.device_lost_s: float | None = None
+        self._stop = threading.Event()
+
+    def __enter__(self) -> Flight:
+        time.sleep(1.0)
+        self.device = subprocess.Popen(
+            self.device_cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        )
+        self._hand = threading.Thread(target=self._observe, daemon=True)
+        self._hand.start()
+        return self
+
+    def _observe(self) -> None:
+        with open_bus(BusConfig(connect=(self.endpoint,))) as bus:
+
+            def on_device(key: str, alive: bool) -> None:
+                if not alive and self.device_lost_s is None:
+                    self.device_lost_s = time.monotonic()
+
+            watch = bus.watch("device", on_change=on_device)
+            bus.subscriber(
+                bus.keys.events,
+                Event,
+                callback=lambda m, k: self.events.append((time.monotonic(), m)),
+            )
+            pub = bus.publisher(bus.keys.intent, LeverIntent)
+            scenes = bus.publisher(bus.keys.scene, HapticScene)
+            t0 = time.monotonic()
+            while not self._stop.is_set() and self.host.poll() is None:
+                pub.put(LeverIntent(position_m=TARGET_M, source="test"))
+                extra = self.extra_scenes_after_s
+                if extra is not None and time.monotonic() - t0 > extra:
+                    for _ in range(5):
+                        scenes.put(HapticScene(cues=("test",)))
+                        time.sleep(0.01)
+                else:
+                    time.sleep(0.05)
+            watch.undeclare()
+
+    def finish(self) -> dict:
+        out, err = self.host.communicate(timeout=90)
+        assert self.host.returncode == 0, err
+        assert "Traceback" not in err, err
+        return json.loads(out)
+
+    def first(self, kind: str) -> tuple[float, Event] | None:
+        return next(((t, e) for t, e in self.events if e.kind == kind), None)
+
+    def demands(self) -> list[tuple[float, float]]:
+        return [
+            (m.t_s, m.powerd_W)
+            for _, _, m in read_recording(self.rec)
+            if isinstance(m, PowertrainState)
+        ]
+
+    def __exit__(self, *exc: object) -> None:
+        self._stop.set()
+        for p in (self.host, self.device):
+            if p is not None and p.poll() is None:
+                if p.send_signal(signal.SIGCONT) is None:
+                    p.terminate()
+                try:
+                    p.wait(timeout=10)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait(timeout=10)
+
+
+def test_a_device_that_drops_its_token_is_lost_at_once(tmp_path):
+    # the device undeclares alive/device 6 s after it started, and keeps publishing states
+    cmd = [sys.executable, str(BAD), "--fault", "drops_token", "--fault-after", "6"]
+    with Flight(tmp_path, cmd) as f:
+        summary = f.finish()
+    assert f.device_lost_s is not None, "the observer never saw alive/device go"
+    lost = f.first("device_token_lost")
+    assert lost is not None, [e.kind for _, e in f.events]
+    # lost within the lease (500 ms): the DELETE of an undeclared token arrives in milliseconds
+    assert lost[0] - f.device_lost_s < 0.5
+    assert f.first("lever_lost") is not None  # the fail-safe took over
+    link = summary["bus"]["link"]
+    assert link["device_alive"] is False and link["lever_lost_count"] >= 1
+    # the states that went on coming were not flown: the demand was held, then ramped
+    t_lost = lost[1].t_s
+    before = [w for t, w in f.demands() if t_lost - 1.0 <= t < t_lost]
+    after = [w for t, w in f.demands() if t_lost + 0.05 <= t < t_lost + 0.45]
+    assert before and after
+    assert all(w == pytest.approx(before[-1], abs=1.0) for w in after)
+
+
+def test_a_position_beyond_the_stroke_is_rejected_and_the_demand_held(tmp_path):
+    # 0.2 m on a 0.15 m stroke from 6 s on: a state the host must not fly (full power)
+    cmd = [sys.executable, str(BAD), "--fault", "at_0_2m", "--fault-after", "6"]
+    with Flight(tmp_path, cmd) as f:
+        summary = f.finish()
+    rejected = f.first("lever_state_rejected")
+    assert rejected is not None, [e.kind for _, e in f.events]
+    ev = rejected[1]
+    assert "position_m=0.2000 outside [-0.002, 0.152] m" in ev.detail
+    assert ev.value == pytest.approx(0.2)
+    assert summary["bus"]["link"]["positions_rejected"] > 100
+    reasons = summary["bus"]["messages"]["keys"]["flightdeck/default/lever/state"]
+    assert "outside [-0.002, 0.152] m" in reasons["last_reason"]
+    demands = f.demands()
+    held_W = PowerLeverMap().demand_W(TARGET_M)
+    t_bad = ev.t_s
+    before = [w for t, w in demands if t_bad - 1.0 <= t < t_bad]
+    assert before and before[-1] == pytest.approx(held_W, rel=0.05)
+    # the fail-safe holds the last valid demand 0.5 s, then ramps it: never full power
+    hold = [w for t, w in demands if t_bad + 0.02 <= t < t_bad + 0.45]
+    assert hold and all(w == pytest.approx(before[-1], abs=1.0) for w in hold)
+    assert max(w for t, w in demands if t >= t_bad) <= before[-1] + 1.0
+    assert PowerLeverMap().demand_W(0.2) > held_W + 40e3  # what flying it would have given
+
+
+def test_a_hung_device_with_the_protocols_lease_is_lost_within_a_second(tmp_path):
+    # SIGSTOP: no DELETE is sent; the token goes when the device's link lease runs out. The
+    # example sets 500 ms (transport/link/tx/lease); Zenoh's default, 10 s, kept it 10 s.
+    cmd = [sys.executable, str(EXAMPLE), "--duration", "60"]
+    with Flight(tmp_path, cmd, max_time_s=16.0) as f:
+        deadline = time.monotonic() + 60
+        while f.first("device_info") is None or f.first("lever_link_up") is None:
+            assert time.monotonic() < deadline, [e.kind for _, e in f.events]
+            time.sleep(0.1)
+        time.sleep(1.0)
+        assert f.device is not None
+        f.device.send_signal(signal.SIGSTOP)
+        t_stop = time.monotonic()
+        while f.first("device_token_lost") is None and time.monotonic() < t_stop + 5:
+            time.sleep(0.02)
+        f.device.send_signal(signal.SIGCONT)
+        f.finish()
+    lost = f.first("device_token_lost")
+    assert lost is not None, [(round(t - t_stop, 3), e.kind) for t, e in f.events]
+    # the lease (500 ms) plus the host's event path; 10 s with Zenoh's default lease
+    assert lost[0] - t_stop < 1.5
+
+
+def test_a_device_slower_than_its_info_says_is_flown_with_a_warning(tmp_path):
+    # 50 Hz of states while its info claims 200 Hz: the host warns (+-20 %) and flies on
+    cmd = [sys.executable, str(BAD), "--fault", "wrong_rate"]
+    with Flight(tmp_path, cmd, max_time_s=8.0) as f:
+        summary = f.finish()
+    warned = f.first("device_rate")
+    assert warned is not None, [e.kind for _, e in f.events]
+    assert "its info says 200 Hz (allowed 160-240 Hz, +-20 %)" in warned[1].detail
+    assert warned[1].value == pytest.approx(50, rel=0.2)
+    assert summary["bus"]["link"]["state_rate_Hz"] == pytest.approx(50, rel=0.2)
+    assert f.first("device_rate_ok") is None
+
+
+def test_a_second_scene_sender_on_the_run_is_reported(tmp_path):
+    # another process sends scenes too (a forgotten `cosim check-lever`, a controller started
+    # before the host): the scenes' seq sequences interleave, and the host says so
+    cmd = [sys.executable, str(EXAMPLE), "--duration", "60"]
+    with Flight(tmp_path, cmd, max_time_s=8.0, extra_scenes_after_s=4.0) as f:
+        summary = f.finish()
+    warned = f.first("second_scene_sender")
+    assert warned is not None, [e.kind for _, e in f.events]
+    assert "2 publishers on flightdeck/default/lever/scene" in warned[1].detail
+    assert summary["bus"]["link"]["scene_senders_max"] == 2
+    assert summary["bus"]["link"]["state_sources_max"] == 1
