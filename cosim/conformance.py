@@ -38,6 +38,7 @@ from typing import Any
 
 import msgspec
 
+from cosim import lever_checks
 from cosim.bus import Bus
 from cosim.errors import require
 from cosim.messages import (
@@ -59,8 +60,7 @@ SCENE_TIMEOUT_RANGE_S = (0.02, 0.09)
 """A device's scene watchdog timeout: at least two periods of a 100 Hz sender, and short
 enough to leave time for the fade."""
 FADE_DEADLINE_S = 0.1
-"""The pattern force must be gone this long after the last valid scene."""
-"""The pattern force must be gone this long after the scene watchdog expires."""
+"""The pattern force must be gone this long after the last valid scene, from any level."""
 STROKE_RANGE_M = (0.01, 1.0)
 FORCE_LIMIT_RANGE_N = (1.0, 500.0)
 
@@ -110,6 +110,8 @@ class CheckParams:
     max_speed_m_s: float = 5.0
     known_faults: int = sum(faults.NAMES)
     """Bit mask of the fault bits the protocol defines (lever/faults.py)."""
+    fade_deadline_s: float = FADE_DEADLINE_S
+    """The protocol's deadline: pattern force gone this long after the last valid scene."""
 
     def __post_init__(self) -> None:
         require(
@@ -330,7 +332,9 @@ def _check_stream(
     report.add(
         "state_rate",
         ok,
-        f"{rate:.1f} Hz measured, info says {want:g} Hz (allowed +-{p.rate_tolerance * 100:g} %)",
+        f"{rate:.1f} Hz measured, info says {want:g} Hz (allowed "
+        f"{want * (1 - p.rate_tolerance):g}-{want * (1 + p.rate_tolerance):g} Hz, "
+        f"+-{p.rate_tolerance * 100:g} %)",
         rate_Hz=round(rate, 2),
     )
 
@@ -372,7 +376,8 @@ def _check_stream(
         if not -pm <= s.position_m <= info.stroke_m + pm:
             bad(
                 "position",
-                f"position_m={s.position_m:.4f} outside [0, {info.stroke_m:g}] m (stroke)",
+                f"position_m={s.position_m:.4f} outside [{-pm:g}, {info.stroke_m + pm:g}] m "
+                f"(stroke {info.stroke_m:g} m +-{pm * 1e3:g} mm)",
             )
         if abs(s.velocity_m_s) > p.max_speed_m_s:
             bad(
@@ -517,18 +522,27 @@ def check_lever(bus: Bus, params: CheckParams | None = None) -> Report:
 
     log = _StateLog()
     sub = bus.subscriber(k.state, LeverState, callback=log.on_state)
+    spy = lever_checks.SceneSpy(bus)
     driver = _Driver(bus, p.scene_rate_Hz, 0.5 * info.stroke_m)
     try:
-        _run_scenes(report, p, info, bus, log, driver)
+        _run_scenes(report, p, info, bus, log, driver, watch)
+        lever_checks.check_one_sender(report, spy, bus.cfg.run)
     finally:
         driver.stop()
+        spy.close()
         sub.undeclare()
         watch.undeclare()
     return report
 
 
 def _run_scenes(
-    report: Report, p: CheckParams, info: DeviceInfo, bus: Bus, log: _StateLog, driver: _Driver
+    report: Report,
+    p: CheckParams,
+    info: DeviceInfo,
+    bus: Bus,
+    log: _StateLog,
+    driver: _Driver,
+    watch: Any,
 ) -> None:
     k = bus.keys
     stream_report = report
@@ -616,56 +630,20 @@ def _run_scenes(
 
     deadline_s = FADE_DEADLINE_S + p.latency_margin_s
 
-    # Invalid scenes: a valid one first, then only garbage (wrong JSON, wrong schema, a bump
-    # with a string for a number). None of them may count as a scene.
-    rf = HapticScene(return_force=ReturnForce(force_N=f_test), cues=("check",))
-    driver.send(rf)
-    _wait(p.settle_s)
-    garbage = [
-        b"{not json",
-        b'{"schema":999,"seq":0,"t_s":0.0}',
-        b'{"schema":1,"seq":1,"t_s":0.0,"bumps":[{"center_m":"x","width_m":0.01,"max_N":5}]}',
-    ]
-    driver.send(None)
-    t_last = driver.last_scene_s or time.monotonic()
-    end = t_last + p.watch_s
-    i = 0
-    while time.monotonic() < end:
-        bus_raw = garbage[i % len(garbage)]
-        driver.send(None, raw=bus_raw)
-        i += 1
-        time.sleep(1.0 / p.scene_rate_Hz)
-    driver.send(None)
-    rx = log.between(t_last, end)
-    tf = _fade_time(rx, t_last, p.neutral_N)
-    alive = len(rx) >= 0.5 * info.state_rate_Hz * p.watch_s
-    if not alive:
-        report.add(
-            "invalid_scene", False, f"only {len(rx)} states in {p.watch_s:g} s of invalid scenes"
-        )
-    elif tf is None or tf > deadline_s:
-        got = "never faded" if tf is None else f"neutral after {tf * 1e3:.0f} ms"
-        report.add(
-            "invalid_scene",
-            False,
-            f"with only invalid scenes arriving the device {got} (allowed {deadline_s * 1e3:.0f} ms): "
-            "an invalid scene must not feed the watchdog",
-        )
-    else:
-        report.add(
-            "invalid_scene", True, f"{i} invalid scenes ignored; neutral after {tf * 1e3:.0f} ms"
-        )
+    # A step of the level must ramp; the fade from there is from the force limit.
+    lever_checks.check_ramp(report, p, info, log, driver)
 
-    # Fade: a valid scene, then nothing.
-    driver.send(rf)
-    t0 = _wait(p.settle_s)
+    # Fade: the force-limit scene of the ramp check applied, then nothing. Fade overrides
+    # ramps: gone within 100 ms of the last scene from any level.
+    t0 = time.monotonic()
     before = log.between(t0 - 0.1, t0)
     driver.send(None)
     t_last = driver.last_scene_s or t0
     end = t_last + p.watch_s
     time.sleep(max(0.0, end - time.monotonic()))
     rx = log.between(t_last, end)
-    applied = bool(before) and max(abs(r.state.force_ref_N) for r in before) > p.neutral_N
+    level = max((abs(r.state.force_ref_N) for r in before), default=0.0)
+    applied = level > p.neutral_N
     tf = _fade_time(rx, t_last, p.neutral_N)
     if not applied:
         report.add(
@@ -685,18 +663,27 @@ def _run_scenes(
         report.add(
             "fade",
             False,
-            f"{got}; allowed {FADE_DEADLINE_S * 1e3:.0f} ms (+{p.latency_margin_s * 1e3:.0f} ms "
-            f"measurement margin) for the watchdog ({info.scene_timeout_s * 1e3:.0f} ms here) "
-            "and the fade together",
+            f"from {level:.1f} N {got}; allowed {FADE_DEADLINE_S * 1e3:.0f} ms "
+            f"(+{p.latency_margin_s * 1e3:.0f} ms measurement margin) for the watchdog "
+            f"({info.scene_timeout_s * 1e3:.0f} ms here) and the fade together, from any "
+            "level: the fade overrides the ramp",
             fade_s=None if tf is None else round(tf, 4),
         )
     else:
         report.add(
             "fade",
             True,
-            f"neutral {tf * 1e3:.0f} ms after the last scene (allowed {deadline_s * 1e3:.0f} ms)",
+            f"from {level:.1f} N neutral {tf * 1e3:.0f} ms after the last scene "
+            f"(allowed {deadline_s * 1e3:.0f} ms)",
             fade_s=round(tf, 4),
         )
+
+    # Invalid scenes, one fault each; a scene whose sum is not finite; then (last: a device
+    # may crash on it) a scene whose values overflow.
+    lever_checks.check_invalid(report, p, info, log, driver, f_test)
+    lever_checks.check_nonfinite(report, p, info, log, driver, f_test)
+    t_stream_end = time.monotonic()
+    lever_checks.check_overflow(report, p, info, log, driver, watch.alive, f_test)
 
     # The stream over the whole check (decode failures counted by the bus), reported first.
     st = bus.stats.get(k.state)
@@ -707,5 +694,7 @@ def _run_scenes(
         + (f" (last: {st.last_reason})" if st.rejected else ""),
         rejected=st.rejected,
     )
-    _check_stream(stream_report, p, info, log.between(t_start), time.monotonic() - t_start)
+    _check_stream(
+        stream_report, p, info, log.between(t_start, t_stream_end), t_stream_end - t_start
+    )
     stream_report.results.extend(report.results)

@@ -42,6 +42,7 @@ from cosim.errors import ParameterError, require
 from cosim.links import Pacer
 from cosim.messages import DeviceInfo, HapticScene, LeverIntent, LeverState
 from cosim.scene_bounds import bound_problems
+from lever.faults import SCENE_TIMEOUT
 
 DEFAULT_STATE_RATE_HZ = 200.0
 """State rate of the simulated device (the protocol allows 100-1000 Hz; 200 Hz = 50 ticks)."""
@@ -140,6 +141,8 @@ class ProtocolDevice:
         self._new_scene: HapticScene | None = None
         self._scene_rx_s: float | None = None
         self._scene_active = False
+        self._timed_out = False
+        """The watchdog has tripped: states carry `scene_timeout` until a valid scene comes."""
         self._intent_m = intent0_m
         self.scenes_accepted = 0
         self.scenes_rejected = 0
@@ -179,6 +182,7 @@ class ProtocolDevice:
             try:
                 self.device.set_scene(scene)
                 self._scene_active = True
+                self._timed_out = False
             except ParameterError as exc:  # the device's own check (scene_problems mirrors it)
                 self.scenes_rejected += 1
                 self.scenes_accepted -= 1
@@ -186,6 +190,7 @@ class ProtocolDevice:
         elif self._scene_active and (rx_s is None or now - rx_s > self.info.scene_timeout_s):
             self.device.set_scene(None)  # the watchdog: fade to neutral
             self._scene_active = False
+            self._timed_out = True
             self.watchdog_trips += 1
         intent = self._intent_sub.latest()
         if intent is not None:
@@ -195,6 +200,8 @@ class ProtocolDevice:
         self.device.advance(self.ticks_per_step, self._intent_m)
         self.tick += self.ticks_per_step
         state = self.device.state(t_s=self.tick / TICK_HZ, seq=0, step=-1)
+        if self._timed_out and not state.faults & SCENE_TIMEOUT:
+            state = msgspec.structs.replace(state, faults=state.faults | SCENE_TIMEOUT)
         self.last_state = self._state_pub.put(state)
         if self._token is None:
             self._token = self.bus.token("device")

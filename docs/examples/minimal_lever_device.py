@@ -47,8 +47,9 @@ SCENE_TIMEOUT_S = 0.05
 """Watchdog: no valid scene for this long -> fade to neutral (the sender sends at >= 50 Hz)."""
 FADE_S = 0.03
 """Time the fade from full level to neutral takes: timeout + fade must stay within 0.1 s."""
-SLEW_N_S = 2000.0
-"""Largest rate of change of the rendered force (a bounded ramp on every change of level)."""
+SLEW_N_S = 1000.0
+"""Largest rate of change of the rendered force: every change of level ramps, at most 1000 N/s
+(the protocol's bound); the fade after the watchdog is quicker (FADE_S from any level)."""
 MAX_BUMPS = 4
 PATTERNS = ("friction", "bump", "graininess", "return_force")
 LEASE_MS = 500

@@ -154,6 +154,7 @@ class BadLever(mld.MinimalLever):
             self.level = 1.0 if self.scene is not None else 0.0
             return self.level
         if self.fault == "steps":
+            super().pattern_level(now_s, dt_s)  # its fault bits
             fresh = now_s - self.scene_rx_s <= mld.SCENE_TIMEOUT_S
             self.level = 1.0 if fresh else 0.0  # the watchdog steps the force off too
             return self.level

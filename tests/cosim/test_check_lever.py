@@ -145,27 +145,77 @@ def test_out_of_range_position_fails_state_ranges(port):
     # bump's Eq. 8, or the return force's onset, does not match what the device renders.
     assert failed(report) <= {"state_ranges", "bump", "return_force"}
     assert "state_ranges" in failed(report)
-    assert "position_m=0.2100 outside [0, 0.15] m" in by_name(report)["state_ranges"]["reason"]
+    reason = by_name(report)["state_ranges"]["reason"]
+    assert "position_m=0.2100 outside [-0.002, 0.152] m (stroke 0.15 m +-2 mm)" in reason
 
 
 def test_device_ignoring_scenes_fails_the_scene_checks(port):
     rc, report = check([sys.executable, str(BAD), "--fault", "ignores_scene"], port)
     assert rc == 1
-    assert {"return_force", "bump", "fade"} <= failed(report)
+    assert {"return_force", "bump", "ramp", "fade"} <= failed(report)
     assert "-10.00 N is expected" in by_name(report)["return_force"]["reason"]
     assert "inconclusive" in by_name(report)["fade"]["reason"]
+    assert "inconclusive" in by_name(report)["ramp"]["reason"]
     assert {"state_rate", "state_ranges", "info", "discovery"}.isdisjoint(failed(report))
 
 
-def test_device_that_does_not_fade_fails_fade_and_invalid_scene(port):
+INVALID = {"invalid_json", "invalid_schema", "invalid_range", "invalid_type"}
+
+
+def test_device_that_does_not_fade_fails_fade_and_the_invalid_scene_rules(port):
     rc, report = check([sys.executable, str(BAD), "--fault", "no_fade"], port)
     assert rc == 1
-    assert {"fade", "invalid_scene"} <= failed(report)
-    assert {"return_force", "force_limit", "info"}.isdisjoint(failed(report))
+    assert {"fade", *INVALID} <= failed(report)
+    assert {"return_force", "force_limit", "info", "ramp"}.isdisjoint(failed(report))
     assert (
         "still rendering patterns 500 ms after the last scene" in by_name(report)["fade"]["reason"]
     )
-    assert "never faded" in by_name(report)["invalid_scene"]["reason"]
+    assert "kept force_ref_N at -10.00 N" in by_name(report)["invalid_json"]["reason"]
+
+
+def check_exact(fault: str, port: int, rule: str) -> dict:
+    """A bad device fails exactly `rule`: once more on a fresh port if other (timing) rules
+    failed too on this loaded machine (the device's fault fails its rule both times)."""
+    rc, report = check([sys.executable, str(BAD), "--fault", fault], port)
+    if failed(report) != {rule}:
+        print("first run:", failed(report), flush=True)
+        rc, report = check([sys.executable, str(BAD), "--fault", fault], free_port())
+    assert failed(report) == {rule}, report
+    assert rc == 1
+    return by_name(report)[rule]
+
+
+def test_a_device_that_steps_its_force_fails_ramp(port):
+    r = check_exact("steps", port, "ramp")
+    assert "on a step of the scene from 0 to 20 N; allowed: at most 1000 N/s (+25 %)" in r["reason"]
+    assert r["figures"]["max_rate_N_s"] > 2000  # 20 N within one 5 ms state period: 4000 N/s
+
+
+def test_a_fade_slower_than_100_ms_from_the_force_limit_fails_fade(port):
+    # its fade is its 150 N/s ramp: 30 + 67 ms from 10 N (the old 10 N fade passed it), 163 ms
+    # from the 20 N limit
+    r = check_exact("slow_fade", port, "fade")
+    assert r["reason"].startswith("from 20.0 N neutral only")
+    assert "allowed 100 ms (+25 ms measurement margin)" in r["reason"]
+    assert r["figures"]["fade_s"] > 0.14
+
+
+def test_a_device_that_accepts_another_schema_fails_invalid_schema(port):
+    r = check_exact("ignores_schema", port, "invalid_schema")
+    assert "schema 2 (accepted: 1 only)" in r["reason"]
+    assert "kept force_ref_N at -10.00 N" in r["reason"]
+
+
+def test_a_device_without_a_fault_bit_on_a_nonfinite_sum_fails_nonfinite(port):
+    r = check_exact("no_fault_bits", port, "nonfinite")
+    assert "the force went to zero with no fault bit" in r["reason"]
+    assert "motor_disabled (0x02)" in r["reason"] and "scene_timeout (0x20)" in r["reason"]
+
+
+def test_a_device_that_crashes_on_an_overflowing_scene_fails_overflow(port):
+    r = check_exact("crash_on_overflow", port, "overflow")
+    assert "the device stopped publishing" in r["reason"]
+    assert "accepted widths: [0.0001, 10] m" in r["reason"]
 
 
 def test_info_in_another_schema_fails_info_with_the_reason(port):

@@ -1,0 +1,325 @@
+"""The conformance rules of the lever protocol's "musts" beyond the pattern laws.
+
+Called by `cosim.conformance.check_lever` after its pattern checks, with its report, its
+parameters, the device's info, the state log and the scene driver. Each rule adds one
+`CheckResult` whose failure message gives the accepted range exactly. In the order they run:
+
+  ramp            a step of the return force from neutral to `force_limit_N`: force_ref_N
+                  rises at most MAX_RAMP_N_S (+RAMP_TOLERANCE) between two states (a ramp,
+                  not a step)
+  fade            (in cosim.conformance, from `force_limit_N` since this rule set)
+  invalid_json, invalid_schema, invalid_range, invalid_type
+                  after a valid return-force scene, only scenes wrong in exactly one way:
+                  not JSON; `schema` 2; return_force.force_N negative; force_N a string.
+                  Each must be dropped whole: neutral within the fade deadline
+  nonfinite       a scene whose pattern sum overflows (three 1.7e308 N bumps): the force goes
+                  to zero and a fault bit says why: `motor_disabled` (it rendered the sum and
+                  caught the infinity) or `scene_timeout` (it rejected the scene by its bounds
+                  and its watchdog ran out)
+  overflow        a scene whose grain count overflows (width 1e-320 m): the device keeps
+                  publishing and holding `alive/device`, and is neutral within the deadline
+  one_scene_sender  no scene from another sender reached the run during the check
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import threading
+import time
+from typing import Any
+
+from cosim import messages
+from cosim.bus import Bus
+from cosim.messages import Bump, DeviceInfo, Graininess, HapticScene, ReturnForce
+from cosim.scene_bounds import FORCE_RANGE_N, WIDTH_RANGE_M
+from lever import faults
+
+MAX_RAMP_N_S = 1000.0
+"""The fastest change of a pattern level the protocol allows (a 20 N step ramps over at
+least 20 ms). The simulated device ramps at 200 N/s, the minimal example at 1000 N/s."""
+RAMP_TOLERANCE = 0.25
+"""Allowance on MAX_RAMP_N_S for a device's clock jitter between two states."""
+OVERFLOW_N = 1.7e308
+"""Each of three bumps: finite alone, infinite summed."""
+OVERFLOW_WIDTH_M = 1e-320
+"""A grain width whose grain count over the stroke is infinite (it crashed a device)."""
+
+
+def _wait(s: float) -> float:
+    time.sleep(s)
+    return time.monotonic()
+
+
+class SceneSpy:
+    """Counts scenes on the run's lever/scene from any session but the checker's own."""
+
+    def __init__(self, bus: Bus) -> None:
+        self.key = bus.keys.scene
+        self.count = 0
+        self.lever_token = bus.present("lever")
+        self._lock = threading.Lock()
+        self._sub = bus.subscriber(self.key, HapticScene, callback=self._on_scene, remote_only=True)
+
+    def _on_scene(self, scene: HapticScene, key: str) -> None:
+        with self._lock:
+            self.count += 1
+
+    def close(self) -> None:
+        self._sub.undeclare()
+
+
+def check_one_sender(report: Any, spy: SceneSpy, run: str) -> None:
+    n = spy.count
+    token = " (and a lever controller holds alive/lever)" if spy.lever_token else ""
+    report.add(
+        "one_scene_sender",
+        n == 0,
+        f"{n} scenes from another sender on {spy.key} during the check{token}; allowed: 0. "
+        f"Stop `cosim run` / `cosim lever` on run {run!r}, or check the device on another --run"
+        if n
+        else "no other scene sender on the run" + token,
+        foreign_scenes=n,
+    )
+
+
+def _neutral_after(rx: list[Any], t_last: float, neutral_N: float) -> float | None:
+    """Seconds from t_last to the first state after which every state is neutral."""
+    last_bad = None
+    for r in rx:
+        if abs(r.state.force_ref_N) > neutral_N:
+            last_bad = r
+    if last_bad is None:
+        return 0.0
+    after = [r for r in rx if r.rx_s > last_bad.rx_s]
+    return after[0].rx_s - t_last if after else None
+
+
+def check_ramp(report: Any, p: Any, info: DeviceInfo, log: Any, driver: Any) -> HapticScene:
+    """A step from neutral to `force_limit_N`; returns the scene left applied (for the fade)."""
+    driver.send(HapticScene(cues=("check",)))
+    _wait(p.settle_s)
+    level = info.force_limit_N
+    scene = HapticScene(return_force=ReturnForce(force_N=level, onset_m=0.0), cues=("check",))
+    t0 = time.monotonic()
+    driver.send(scene)
+    t1 = _wait(p.settle_s + p.hold_s)
+    rx = log.between(t0, t1)
+    allowed = MAX_RAMP_N_S * (1 + RAMP_TOLERANCE)
+    if len(rx) < 3:
+        report.add("ramp", False, f"only {len(rx)} states while the step was applied")
+        return scene
+    # judged between states close enough (on the device's clock) that a step of the whole
+    # level would show as faster than allowed; across a longer gap (a stall of the device's
+    # loop) a ramp and a step look alike
+    max_dt = 0.95 * level / allowed
+    worst, at, judged = 0.0, 0.0, 0.0
+    for a, b in itertools.pairwise(rx):
+        dt = b.state.t_s - a.state.t_s
+        change = abs(b.state.force_ref_N - a.state.force_ref_N)
+        if not 0 < dt <= max_dt:
+            continue
+        judged += change
+        slope = change / dt
+        if slope > worst:
+            worst, at = slope, change
+    reached = max(abs(r.state.force_ref_N) for r in rx)
+    if reached < 0.5 * level:
+        report.add(
+            "ramp",
+            False,
+            f"inconclusive: a {level:g} N return force reached only {reached:.2f} N "
+            f"in {p.settle_s + p.hold_s:g} s",
+        )
+        return scene
+    if judged < 0.5 * reached:
+        report.add(
+            "ramp",
+            False,
+            f"inconclusive: the rise to {reached:.1f} N fell between states more than "
+            f"{max_dt * 1e3:.1f} ms apart (a stall of the device's state loop)",
+        )
+        return scene
+    ok = worst <= allowed
+    report.add(
+        "ramp",
+        ok,
+        f"force_ref_N changed {at:.2f} N between two states, {worst:.0f} N/s, on a step of "
+        f"the scene from 0 to {level:g} N; allowed: at most {MAX_RAMP_N_S:g} N/s "
+        f"(+{RAMP_TOLERANCE * 100:g} %): every change of level ramps"
+        if not ok
+        else f"0 -> {level:g} N ramped, at most {worst:.0f} N/s "
+        f"(allowed {MAX_RAMP_N_S:g} N/s +{RAMP_TOLERANCE * 100:g} %)",
+        max_rate_N_s=round(worst, 1),
+    )
+    return scene
+
+
+def _variants(f_test: float) -> list[tuple[str, bytes, str]]:
+    """(rule, payload, what is wrong and what is accepted): a valid return-force scene, made
+    wrong in exactly one way."""
+    valid = HapticScene(
+        seq=1, t_s=0.0, return_force=ReturnForce(force_N=f_test, onset_m=0.0), cues=("check",)
+    )
+    good = json.loads(messages.encode(valid))
+
+    def but(path: tuple[str, ...], value: Any) -> bytes:
+        d = json.loads(json.dumps(good))
+        obj = d
+        for k in path[:-1]:
+            obj = obj[k]
+        obj[path[-1]] = value
+        return json.dumps(d, separators=(",", ":")).encode()
+
+    text = messages.encode(valid)
+    lo, hi = FORCE_RANGE_N
+    return [
+        ("invalid_json", text[: len(text) // 2], "a scene cut in half (not JSON)"),
+        ("invalid_schema", but(("schema",), 2), f"schema 2 (accepted: {messages.SCHEMA} only)"),
+        (
+            "invalid_range",
+            but(("return_force", "force_N"), -f_test),
+            f"return_force.force_N={-f_test:g} (accepted: [{lo:g}, {hi:g}] N)",
+        ),
+        (
+            "invalid_type",
+            but(("return_force", "force_N"), f"{f_test:g}"),
+            f'return_force.force_N="{f_test:g}", a string (accepted: a JSON number)',
+        ),
+    ]
+
+
+def check_invalid(report: Any, p: Any, info: DeviceInfo, log: Any, driver: Any, f_test: float):
+    """One rule per way of being invalid; each variant replaces the valid scene alone."""
+    deadline_s = p.fade_deadline_s + p.latency_margin_s
+    rf = HapticScene(return_force=ReturnForce(force_N=f_test, onset_m=0.0), cues=("check",))
+    for name, payload, what in _variants(f_test):
+        driver.send(rf)
+        _wait(p.settle_s)
+        driver.send(None, raw=payload)
+        t_last = driver.last_scene_s or time.monotonic()
+        end = _wait(p.watch_s)
+        driver.send(None)
+        rx = log.between(t_last, end)
+        tf = _neutral_after(rx, t_last, p.neutral_N)
+        if len(rx) < 0.5 * info.state_rate_Hz * p.watch_s:
+            report.add(name, False, f"only {len(rx)} states in {p.watch_s:g} s of {what}")
+        elif tf is None or tf > deadline_s:
+            got = (
+                f"kept force_ref_N at {rx[-1].state.force_ref_N:+.2f} N"
+                if tf is None
+                else f"was neutral only after {tf * 1e3:.0f} ms"
+            )
+            report.add(
+                name,
+                False,
+                f"with only scenes with {what} arriving, the device {got}; such a scene must "
+                f"be dropped whole: neutral within {deadline_s * 1e3:.0f} ms of the last valid "
+                "scene",
+            )
+        else:
+            report.add(name, True, f"{what}: dropped; neutral after {tf * 1e3:.0f} ms")
+
+
+def _overflow_bumps(x0: float, width: float) -> HapticScene:
+    """Three bumps whose peaks (one width past their centres) sit at x0: each 1.7e308 N."""
+    bump = Bump(center_m=x0 - width, width_m=width, max_N=OVERFLOW_N)
+    rf = ReturnForce(force_N=10.0, onset_m=0.0)
+    return HapticScene(bumps=(bump, bump, bump), return_force=rf, cues=("check",))
+
+
+def check_nonfinite(report: Any, p: Any, info: DeviceInfo, log: Any, driver: Any, f_test: float):
+    deadline_s = p.fade_deadline_s + p.latency_margin_s
+    rf = HapticScene(return_force=ReturnForce(force_N=f_test, onset_m=0.0), cues=("check",))
+    driver.send(rf)
+    _wait(p.settle_s)
+    rest = log.latest()
+    x0 = rest.state.position_m if rest is not None else 0.5 * info.stroke_m
+    width = max(0.5 * info.stroke_m, WIDTH_RANGE_M[0])
+    driver.send(_overflow_bumps(x0, width))
+    t_last = time.monotonic()
+    end = _wait(p.watch_s)
+    driver.send(None)
+    rx = log.between(t_last, end)
+    seen = 0
+    for r in rx:
+        seen |= r.state.faults
+    bits = seen & (faults.MOTOR_DISABLED | faults.SCENE_TIMEOUT)
+    tf = _neutral_after(rx, t_last, p.neutral_N)
+    what = f"three bumps of {OVERFLOW_N:g} N (their sum is infinite)"
+    if len(rx) < 0.5 * info.state_rate_Hz * p.watch_s:
+        report.add("nonfinite", False, f"only {len(rx)} states in {p.watch_s:g} s after {what}")
+    elif tf is None or tf > deadline_s:
+        report.add(
+            "nonfinite",
+            False,
+            f"after {what} force_ref_N was "
+            + ("never neutral" if tf is None else f"neutral only after {tf * 1e3:.0f} ms")
+            + f"; allowed: zero force within {deadline_s * 1e3:.0f} ms",
+        )
+    elif not bits:
+        report.add(
+            "nonfinite",
+            False,
+            f"after {what} the force went to zero with no fault bit (faults seen: "
+            f"{', '.join(faults.names(seen)) or 'none'}); expected: motor_disabled (0x02) if "
+            "the device rendered the sum, or scene_timeout (0x20) once it rejected the scene "
+            "(a force beyond [0, 10000] N) and its watchdog ran out",
+            faults_seen=seen,
+        )
+    else:
+        report.add(
+            "nonfinite",
+            True,
+            f"{what}: zero force, faults {', '.join(faults.names(bits))}",
+            faults_seen=seen,
+        )
+
+
+def check_overflow(
+    report: Any,
+    p: Any,
+    info: DeviceInfo,
+    log: Any,
+    driver: Any,
+    token_alive: Any,
+    f_test: float,
+) -> None:
+    """Run last: a device that crashes here stops publishing, and nothing after needs it."""
+    deadline_s = p.fade_deadline_s + p.latency_margin_s
+    rf = ReturnForce(force_N=f_test, onset_m=0.0)
+    driver.send(HapticScene(return_force=rf, cues=("check",)))
+    _wait(p.settle_s)
+    grain = Graininess(max_N=5.0, width_m=OVERFLOW_WIDTH_M, start_m=0.0, end_m=info.stroke_m)
+    driver.send(HapticScene(graininess=grain, return_force=rf, cues=("check",)))
+    t_last = time.monotonic()
+    end = _wait(p.watch_s)
+    driver.send(None)
+    _wait(0.1)
+    rx = log.between(t_last, end)
+    late = log.between(t_last + p.watch_s / 2, end)
+    lo, hi = WIDTH_RANGE_M
+    what = f"graininess.width_m={OVERFLOW_WIDTH_M!r} m (accepted widths: [{lo:g}, {hi:g}] m)"
+    tf = _neutral_after(rx, t_last, p.neutral_N)
+    expect = 0.25 * info.state_rate_Hz * p.watch_s
+    if len(late) < expect:
+        last = rx[-1].rx_s - t_last if rx else 0.0
+        report.add(
+            "overflow",
+            False,
+            f"the device stopped publishing {last * 1e3:.0f} ms after a scene with {what}: "
+            f"{len(late)} states in the last {p.watch_s / 2:g} s, at least {math.ceil(expect)} "
+            "expected; such a scene must be dropped whole",
+        )
+    elif not token_alive():
+        report.add("overflow", False, f"alive/device went after a scene with {what}")
+    elif tf is None or tf > deadline_s:
+        report.add(
+            "overflow",
+            False,
+            f"after a scene with {what} force_ref_N was not neutral within "
+            f"{deadline_s * 1e3:.0f} ms; such a scene must be dropped whole",
+        )
+    else:
+        report.add("overflow", True, f"{what}: dropped, still publishing")
