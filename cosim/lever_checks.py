@@ -96,63 +96,81 @@ def _neutral_after(rx: list[Any], t_last: float, neutral_N: float) -> float | No
     return after[0].rx_s - t_last if after else None
 
 
-def check_ramp(report: Any, p: Any, info: DeviceInfo, log: Any, driver: Any) -> HapticScene:
-    """A step from neutral to `force_limit_N`; returns the scene left applied (for the fade)."""
-    driver.send(HapticScene(cues=("check",)))
-    _wait(p.settle_s)
-    level = info.force_limit_N
-    scene = HapticScene(return_force=ReturnForce(force_N=level, onset_m=0.0), cues=("check",))
-    t0 = time.monotonic()
-    driver.send(scene)
-    t1 = _wait(p.settle_s + p.hold_s)
-    rx = log.between(t0, t1)
-    allowed = MAX_RAMP_N_S * (1 + RAMP_TOLERANCE)
-    if len(rx) < 3:
-        report.add("ramp", False, f"only {len(rx)} states while the step was applied")
-        return scene
-    # judged between states close enough (on the device's clock) that a step of the whole
-    # level would show as faster than allowed; across a longer gap (a stall of the device's
-    # loop) a ramp and a step look alike
-    max_dt = 0.95 * level / allowed
+RAMP_REPEATS = 3
+"""Steps the ramp rule applies: one whose rise falls in a stall of the device's loop cannot
+be judged, and a loaded machine stalls now and then."""
+
+
+def _rise(rx: list[Any], max_dt: float) -> tuple[float, float, float]:
+    """(fastest change in N/s, its size in N, N of change judged) between states at most
+    `max_dt` apart on the device's clock."""
     worst, at, judged = 0.0, 0.0, 0.0
     for a, b in itertools.pairwise(rx):
         dt = b.state.t_s - a.state.t_s
         change = abs(b.state.force_ref_N - a.state.force_ref_N)
-        if not 0 < dt <= max_dt:
-            continue
-        judged += change
-        slope = change / dt
-        if slope > worst:
-            worst, at = slope, change
-    reached = max(abs(r.state.force_ref_N) for r in rx)
+        if 0 < dt <= max_dt:
+            judged += change
+            if change / dt > worst:
+                worst, at = change / dt, change
+    return worst, at, judged
+
+
+def check_ramp(report: Any, p: Any, info: DeviceInfo, log: Any, driver: Any) -> HapticScene:
+    """Steps from neutral to `force_limit_N`; returns the scene left applied (for the fade).
+
+    Judged only between states close enough (on the device's clock) that a step of the whole
+    level would show as faster than allowed; across a longer gap (a stall of the device's
+    loop) a ramp and a step look alike."""
+    level = info.force_limit_N
+    allowed = MAX_RAMP_N_S * (1 + RAMP_TOLERANCE)
+    max_dt = 0.95 * level / allowed
+    scene = HapticScene(return_force=ReturnForce(force_N=level, onset_m=0.0), cues=("check",))
+    worst, at, reached, judged_steps = 0.0, 0.0, 0.0, 0
+    for i in range(RAMP_REPEATS):
+        driver.send(HapticScene(cues=("check",)))
+        _wait(p.settle_s)
+        t0 = time.monotonic()
+        driver.send(scene)
+        t1 = _wait(p.settle_s + (p.hold_s if i == RAMP_REPEATS - 1 else 0.0))
+        rx = log.between(t0, t1)
+        top = max((abs(r.state.force_ref_N) for r in rx), default=0.0)
+        w, a, judged = _rise(rx, max_dt)
+        reached = max(reached, top)
+        if judged >= 0.5 * top > 0:
+            judged_steps += 1
+            if w > worst:
+                worst, at = w, a
     if reached < 0.5 * level:
         report.add(
             "ramp",
             False,
             f"inconclusive: a {level:g} N return force reached only {reached:.2f} N "
-            f"in {p.settle_s + p.hold_s:g} s",
+            f"in {p.settle_s:g} s",
         )
-        return scene
-    if judged < 0.5 * reached:
+    elif judged_steps == 0:
         report.add(
             "ramp",
             False,
-            f"inconclusive: the rise to {reached:.1f} N fell between states more than "
-            f"{max_dt * 1e3:.1f} ms apart (a stall of the device's state loop)",
+            f"inconclusive: each of {RAMP_REPEATS} rises to {reached:.1f} N fell between "
+            f"states more than {max_dt * 1e3:.1f} ms apart (stalls of the device's state loop)",
         )
-        return scene
-    ok = worst <= allowed
-    report.add(
-        "ramp",
-        ok,
-        f"force_ref_N changed {at:.2f} N between two states, {worst:.0f} N/s, on a step of "
-        f"the scene from 0 to {level:g} N; allowed: at most {MAX_RAMP_N_S:g} N/s "
-        f"(+{RAMP_TOLERANCE * 100:g} %): every change of level ramps"
-        if not ok
-        else f"0 -> {level:g} N ramped, at most {worst:.0f} N/s "
-        f"(allowed {MAX_RAMP_N_S:g} N/s +{RAMP_TOLERANCE * 100:g} %)",
-        max_rate_N_s=round(worst, 1),
-    )
+    elif worst > allowed:
+        report.add(
+            "ramp",
+            False,
+            f"force_ref_N changed {at:.2f} N between two states, {worst:.0f} N/s, on a step of "
+            f"the scene from 0 to {level:g} N; allowed: at most {MAX_RAMP_N_S:g} N/s "
+            f"(+{RAMP_TOLERANCE * 100:g} %): every change of level ramps",
+            max_rate_N_s=round(worst, 1),
+        )
+    else:
+        report.add(
+            "ramp",
+            True,
+            f"0 -> {level:g} N ramped, at most {worst:.0f} N/s over {judged_steps} steps "
+            f"(allowed {MAX_RAMP_N_S:g} N/s +{RAMP_TOLERANCE * 100:g} %)",
+            max_rate_N_s=round(worst, 1),
+        )
     return scene
 
 

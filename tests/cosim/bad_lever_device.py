@@ -142,6 +142,8 @@ class BadLever(mld.MinimalLever):
         with self.lock:
             scene = self.scene
         fresh = now_s - self.scene_rx_s <= SLOW_TIMEOUT_S
+        if not fresh and scene is not None:
+            self.faults |= mld.SCENE_TIMEOUT
         x, v = self.hw.read_position_m(), self.hw.velocity_m_s
         target = mld.pattern_force_N(scene, x, v) if scene is not None and fresh else 0.0
         target = min(max(target, -mld.FORCE_LIMIT_N), mld.FORCE_LIMIT_N)
