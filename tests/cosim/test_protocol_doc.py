@@ -105,3 +105,78 @@ def test_minimal_device_patterns_match_the_simulated_device():
     r = mld.parse_scene(b'{"schema":1,"return_force":{"force_N":6.0,"onset_m":0.05}}')
     assert mld.pattern_force_N(r, 0.10, 0.0) == patterns.return_force_N(0.10, 6.0, 0.05, 0.0)
     assert mld.pattern_force_N(r, 0.01, 0.0) == 0.0
+
+
+def test_the_minimal_device_has_the_projects_scene_bounds():
+    from cosim import scene_bounds as sb
+
+    mld = minimal_device()
+    for name in (
+        "FORCE_RANGE_N",
+        "VISCOUS_RANGE_N_S_M",
+        "SPRING_RANGE_N_M",
+        "STUCK_BAND_RANGE_M_S",
+        "WIDTH_RANGE_M",
+        "POSITION_RANGE_M",
+    ):
+        assert getattr(mld, name) == getattr(sb, name), name
+    assert mld.MAX_BUMPS <= sb.MAX_BUMPS_BOUND
+
+
+def test_the_documents_bounds_table_is_scene_bounds():
+    from cosim import scene_bounds as sb
+
+    rows = dict(re.findall(r"^\| `([\w.\[\]]+)` \| [^|]+ \| ([^|]+) \|", DOC, flags=re.M))
+
+    def rng(name: str) -> tuple[float, float]:
+        m = re.match(r"(?:above )?(-?[\d.e+-]+) to (-?[\d.e+-]+)", rows[name].strip())
+        assert m, rows[name]
+        return float(m.group(1)), float(m.group(2))
+
+    for name in ("friction.coulomb_N", "friction.stiction_N", "bumps[].max_N"):
+        assert rng(name) == sb.FORCE_RANGE_N, name
+    for name in ("graininess.max_N", "return_force.force_N"):
+        assert rng(name) == sb.FORCE_RANGE_N, name
+    assert rng("friction.viscous_N_s_m") == sb.VISCOUS_RANGE_N_S_M
+    assert rng("friction.spring_N_m") == sb.SPRING_RANGE_N_M
+    assert rows["friction.spring_N_m"].startswith("above 0")
+    assert rng("friction.stuck_band_m_s") == sb.STUCK_BAND_RANGE_M_S
+    assert rng("bumps[].width_m") == rng("graininess.width_m") == sb.WIDTH_RANGE_M
+    for name in ("bumps[].center_m", "return_force.onset_m"):
+        assert rng(name) == sb.POSITION_RANGE_M, name
+    assert f"at most {sb.MAX_BUMPS_BOUND}" in rows["bumps"]
+
+
+OUT_OF_BOUNDS = [
+    b'{"schema":1,"graininess":{"max_N":5.0,"width_m":1e-320,"start_m":0.0,"end_m":0.15}}',
+    b'{"schema":1,"bumps":[{"center_m":0.0,"width_m":0.1,"max_N":1.7e308}]}',
+    b'{"schema":1,"bumps":[{"center_m":0.0,"width_m":0.00005,"max_N":5.0}]}',
+    b'{"schema":1,"return_force":{"force_N":-1.0,"onset_m":0.0}}',
+    b'{"schema":1,"return_force":{"force_N":1.0,"onset_m":11.0}}',
+    b'{"schema":1,"friction":{"coulomb_N":1.0,"stiction_N":1.0,"viscous_N_s_m":0.0,'
+    b'"stuck_band_m_s":0.005,"spring_N_m":0.0}}',
+    b'{"schema":1.0,"return_force":{"force_N":1.0,"onset_m":0.0}}',
+]
+
+
+@pytest.mark.parametrize("payload", OUT_OF_BOUNDS)
+def test_the_minimal_device_rejects_what_the_bounds_reject(payload):
+    from cosim.scene_bounds import bound_problems
+
+    mld = minimal_device()
+    with pytest.raises(ValueError):
+        mld.parse_scene(payload)
+    try:
+        scene = messages.decode(HapticScene, payload)
+    except messages.DecodeError:
+        return  # the decoder already rejects it (schema 1.0 is not an integer literal)
+    assert bound_problems(scene)
+
+
+def test_the_recipe_is_one_command_and_starts_no_second_scene_sender():
+    readme = (ROOT / "README.md").read_text()
+    for text in (readme, DOC):
+        assert "cosim run --lever external" in text
+        assert "--device external --connect" not in text  # the old recipe's second sender
+    assert "transport/link/tx/lease" in DOC and "Z_TRANSPORT_LEASE 500" in DOC
+    assert "The fade overrides the ramps" in DOC
