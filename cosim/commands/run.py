@@ -17,11 +17,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cosim.errors import UserError
+from cosim.contracts.errors import UserError
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from cosim.scenario import builtin_names
+    from cosim.host.scenario import builtin_names
 
     p = sub.add_parser(
         "run",
@@ -121,8 +121,8 @@ def _on_sigterm(signum, frame):  # pragma: no cover - exercised by the interrupt
 
 
 def run(args: argparse.Namespace) -> int:
-    from cosim.mission import MissionInterrupted, run_mission
-    from cosim.scenario import load_scenario
+    from cosim.host.mission import MissionInterrupted, run_mission
+    from cosim.host.scenario import load_scenario
 
     scenario = _with_lever(load_scenario(args.scenario), args.lever)  # checked whole first
     if not re.fullmatch(r"[A-Za-z0-9_\-]{1,64}", args.run):

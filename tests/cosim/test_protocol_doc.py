@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from cosim import messages
-from cosim.messages import DeviceInfo, HapticScene, LeverIntent, LeverState
+from cosim.contracts import messages
+from cosim.contracts.messages import DeviceInfo, HapticScene, LeverIntent, LeverState
 from lever import faults
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -108,7 +108,7 @@ def test_minimal_device_patterns_match_the_simulated_device():
 
 
 def test_the_minimal_device_has_the_projects_scene_bounds():
-    from cosim import scene_bounds as sb
+    from cosim.contracts import scene_bounds as sb
 
     mld = minimal_device()
     for name in (
@@ -124,7 +124,7 @@ def test_the_minimal_device_has_the_projects_scene_bounds():
 
 
 def test_the_documents_bounds_table_is_scene_bounds():
-    from cosim import scene_bounds as sb
+    from cosim.contracts import scene_bounds as sb
 
     rows = dict(re.findall(r"^\| `([\w.\[\]]+)` \| [^|]+ \| ([^|]+) \|", DOC, flags=re.M))
 
@@ -161,7 +161,7 @@ OUT_OF_BOUNDS = [
 
 @pytest.mark.parametrize("payload", OUT_OF_BOUNDS)
 def test_the_minimal_device_rejects_what_the_bounds_reject(payload):
-    from cosim.scene_bounds import bound_problems
+    from cosim.contracts.scene_bounds import bound_problems
 
     mld = minimal_device()
     with pytest.raises(ValueError):

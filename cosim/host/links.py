@@ -1,0 +1,378 @@
+"""The host's side of the lever over the bus: `LockstepLink` and `RealtimeLink`.
+
+Both implement the host's `LeverLink` interface (as `InProcessLink` in cosim/host/mission.py does):
+`exchange(step, t_s, pt, intent, cues_on) -> LeverState | None` and `close()`. `None` means
+the lever is lost (its liveliness token is gone, or no valid answer came): the host then uses
+`cosim.host.failsafe.Failsafe`. A lever controller that comes back (a restarted `cosim lever`) is
+taken back at the next exchange, without restarting the host.
+
+- Lockstep: every exchange publishes a `LeverStep` request on host/step and waits for the
+  `LeverReply` of that step on lever/reply (re-sending the request every `resend_s`, since a
+  message can be lost while subscriptions propagate). The reply carries exactly the scene and
+  the state the in-process `LeverController` would return, so a recording is the same.
+- Real time: every exchange publishes the request as a latest value and returns the newest
+  `LeverState` the lever published on lever/state (if fresh): no waiting. `lag` statistics are
+  the wall-clock round trip host -> cue logic -> host: from sending a request to receiving the
+  scene the lever controller computed from it (labelled with the request's time).
+
+Both also publish the step's powertrain state on host/powertrain and the pilot's intent on
+lever/intent for observers (the web view), and they count link-level events (`events`).
+`cosim.bus.pacing.Pacer` paces the real-time loops.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Any
+
+import numpy as np
+
+from cosim.bus import Bus, BusConfig, open_bus
+from cosim.bus.pacing import PriorityLease
+from cosim.contracts.messages import (
+    Event,
+    HapticScene,
+    LeverIntent,
+    LeverReply,
+    LeverState,
+    LeverStep,
+    PowertrainState,
+)
+from cosim.host.device_watch import DeviceWatch
+
+
+class _BusLink:
+    """What both links share: the bus, the publishers, the lever's liveliness, events."""
+
+    def __init__(
+        self,
+        bus: Bus | BusConfig,
+        *,
+        reliable: bool,
+        publish_powertrain: bool = True,
+        token: bool = True,
+    ) -> None:
+        self._owns_bus = isinstance(bus, BusConfig)
+        self.bus: Bus = open_bus(bus) if isinstance(bus, BusConfig) else bus
+        k = self.bus.keys
+        self._lock = threading.Lock()
+        self.events: list[Event] = []
+        """Link events (kind "lever_link_down" / "lever_link_up", detail: how it was seen)."""
+        self.lost_count = 0
+        self.up = False
+        self.last_scene: HapticScene | None = None
+        self.last_state: LeverState | None = None
+        self._last_t_s = 0.0
+        self._req = self.bus.publisher(k.step, LeverStep, reliable=reliable)
+        self._pt = (
+            self.bus.publisher(k.powertrain, PowertrainState, observers_only=True)
+            if publish_powertrain
+            else None
+        )
+        # to other processes only: the host's own subscription to lever/intent (the web view's
+        # virtual lever) must not receive the pilot's intent back every step
+        self._intent = self.bus.publisher(
+            k.intent, LeverIntent, observers_only=True, remote_only=True
+        )
+        self.watch = self.bus.watch("lever", on_change=self._on_alive)
+        if token:
+            self.bus.token("host")
+
+    def _on_alive(self, key: str, alive: bool) -> None:
+        if not alive:
+            with self._lock:
+                self._down("liveliness token gone")
+
+    def _down(self, detail: str) -> None:
+        """Record a lost lever (caller holds the lock or is the exchange thread)."""
+        if self.up:
+            self.up = False
+            self.lost_count += 1
+            self.events.append(Event(t_s=self._last_t_s, kind="lever_link_down", detail=detail))
+
+    def _mark_up(self, t_s: float) -> None:
+        with self._lock:
+            if not self.up:
+                self.up = True
+                self.events.append(Event(t_s=t_s, kind="lever_link_up", detail="lever answering"))
+
+    def pop_events(self) -> list[Event]:
+        with self._lock:
+            out, self.events = self.events, []
+        return out
+
+    @property
+    def healthy(self) -> bool:
+        return self.up and self.watch.alive()
+
+    def wait_for_lever(self, timeout_s: float = 10.0) -> bool:
+        """Block until a lever controller's liveliness token is seen."""
+        return self.watch.wait_alive(timeout_s)
+
+    def _publish_inputs(self, step: int, t_s: float, pt: PowertrainState | None, intent, cues_on):
+        self._last_t_s = t_s
+        req = (
+            LeverStep(step=step, powertrain=pt, intent=intent, cues_on=cues_on)
+            if pt is not None
+            else None
+        )
+        if pt is not None and self._pt is not None:
+            self._pt.put(pt)
+        if intent is not None:
+            self._intent.put(intent)
+        return req
+
+    def stats(self) -> dict[str, Any]:
+        return {"lever_lost_count": self.lost_count, "lever_up": self.healthy}
+
+    def _inputs(self) -> tuple[Any, ...]:
+        return ()
+
+    def close(self) -> None:
+        lease = getattr(self, "_lease", None)
+        if lease is not None:
+            lease.close()
+        for ent in (self._req, self._pt, self._intent, self.watch, *self._inputs()):
+            if ent is not None:
+                ent.undeclare()
+        if self._owns_bus:
+            self.bus.close()
+
+
+class LockstepLink(_BusLink):
+    """Host side of lockstep: one request a step, wait for that step's reply.
+
+    The wait spins: the host's thread polls the reply channel (`Subscriber.poll`) without
+    sleeping for up to `spin_s`, then every 0.2 ms. A thread that sleeps lets its CPU go idle,
+    and waking it again costs this kind of virtual machine 100-150 us a hop; measured here
+    (2 processes on loopback, a 600-byte message each way, 4,000 round trips): mean 380 us
+    with a blocking queue, 100 us with the spinning poll. The host has nothing else to do
+    while it waits, and the lever's compute is ~30 us, so the spin costs little CPU.
+
+    `reply_timeout_s`: with the lever's token present but no reply for this long, the lever is
+    taken as lost for this step (a hung process is usually dropped sooner, by the link lease);
+    before a lever's first answer the limit is `first_reply_timeout_s` (a lever that just
+    started may still be compiling its kernel). While the token is absent, `exchange` returns
+    None at once (the host runs on, fail-safe).
+    """
+
+    def __init__(
+        self,
+        bus: Bus | BusConfig,
+        *,
+        reply_timeout_s: float = 2.0,
+        first_reply_timeout_s: float = 30.0,
+        resend_s: float = 0.05,
+        spin_s: float = 0.01,
+        publish_powertrain: bool = True,
+    ) -> None:
+        super().__init__(bus, reliable=True, publish_powertrain=publish_powertrain)
+        self.reply_timeout_s = reply_timeout_s
+        self.first_reply_timeout_s = first_reply_timeout_s
+        self._answered = False
+        self.resend_s = resend_s
+        self.spin_s = spin_s
+        self.resent = 0
+        self.timeouts = 0
+        self._replies = self.bus.subscriber(self.bus.keys.reply, LeverReply, fifo=4096)
+        self._rtt_s: list[float] = []
+
+    def pump(self) -> None:
+        """Read (and count) whatever waits on lever/reply: a host that is not exchanging
+        (paused) calls this now and then, so that nothing piles up unread."""
+        while self._replies.poll() is not None:
+            pass
+
+    def exchange(
+        self,
+        step: int,
+        t_s: float,
+        pt: PowertrainState | None,
+        intent: LeverIntent | None,
+        cues_on: bool = True,
+    ) -> LeverState | None:
+        if pt is None:
+            raise ValueError("LockstepLink.exchange needs the powertrain state")
+        req = self._publish_inputs(step, t_s, pt, intent, cues_on)
+        self._req.put(req, t_s=t_s)
+        if not self.watch.alive():
+            with self._lock:
+                self._down("liveliness token absent")
+            return None
+        poll = self._replies.poll
+        clock = time.perf_counter
+        t0 = clock()
+        next_check = t0 + 0.001
+        next_resend = t0 + self.resend_s
+        spin_end = t0 + self.spin_s
+        timeout_s = self.reply_timeout_s if self._answered else self.first_reply_timeout_s
+        deadline = t0 + timeout_s
+        while True:
+            reply = poll()
+            if reply is not None:
+                if reply.step != step:
+                    continue  # an answer to an earlier (re-sent) request
+                now = clock()
+                self._answered = True
+                self._rtt_s.append(now - t0)
+                if len(self._rtt_s) > 200_000:
+                    del self._rtt_s[:100_000]
+                self._mark_up(t_s)
+                self.last_scene, self.last_state = reply.scene, reply.state
+                return reply.state
+            now = clock()
+            if now < next_check:
+                continue
+            next_check = now + 0.001
+            if not self.watch.alive():
+                with self._lock:
+                    self._down("liveliness token gone while waiting")
+                return None
+            if now >= deadline:
+                self.timeouts += 1
+                with self._lock:
+                    self._down(f"no reply within {timeout_s} s")
+                return None
+            if now >= next_resend:
+                self.resent += 1
+                self._req.put(req, t_s=t_s)
+                next_resend = now + self.resend_s
+            if now >= spin_end:
+                time.sleep(0.0002)  # a slow or stalled lever: stop burning the core
+                next_check = 0.0
+
+    def _inputs(self) -> tuple[Any, ...]:
+        return (self._replies,)
+
+    def stats(self) -> dict[str, Any]:
+        out = super().stats()
+        rtt = np.asarray(self._rtt_s) * 1e6
+        out.update(mode="lockstep", resent=self.resent, timeouts=self.timeouts)
+        if rtt.size:
+            out["exchange_p50_us"] = round(float(np.percentile(rtt, 50)), 1)
+            out["exchange_p99_us"] = round(float(np.percentile(rtt, 99)), 1)
+        return out
+
+
+class RealtimeLink(_BusLink):
+    """Host side of real time: publish the latest inputs, return the newest fresh lever state.
+
+    A state older than `stale_s` (wall clock) or a missing token gives None (the host's
+    fail-safe takes over). `lag`: wall time from a request to the scene computed from it.
+    `watch_device`: the state also passes the device checks of cosim.host.device_watch (the
+    device's token, its info, one state source, the position within the stroke).
+    """
+
+    def __init__(
+        self,
+        bus: Bus | BusConfig,
+        *,
+        stale_s: float = 0.1,
+        publish_powertrain: bool = True,
+        priority: bool = True,
+        watch_device: bool = True,
+    ) -> None:
+        super().__init__(bus, reliable=False, publish_powertrain=publish_powertrain)
+        self.device = DeviceWatch(self.bus) if watch_device else None
+        self._lease = PriorityLease() if priority else None
+        """The exchanging thread runs in SCHED_RR while it exchanges (see raise_priority: a
+        Pacer demotes it if the loop saturates, e.g. at a high speed factor; the lease when
+        the exchanges stop)."""
+        self.stale_s = stale_s
+        self.stale_count = 0
+        self._states = self.bus.subscriber(
+            self.bus.keys.state,
+            LeverState,
+            callback=self.device.on_state if self.device is not None else None,
+        )
+        self._sent_wall: dict[float, float] = {}
+        """Request time t_s -> perf_counter() when it was sent (the newest 1000)."""
+        self._lag_s: list[float] = []
+        self._scenes = self.bus.subscriber(
+            self.bus.keys.scene, HapticScene, callback=self._on_scene
+        )
+
+    def _on_scene(self, scene: HapticScene, key: str) -> None:
+        """A scene is labelled with the time of the request it answered: the round trip."""
+        if self.device is not None:
+            self.device.on_scene(scene, key)
+        sent = self._sent_wall.pop(scene.t_s, None)
+        if sent is not None:
+            self._lag_s.append(time.perf_counter() - sent)
+            if len(self._lag_s) > 200_000:
+                del self._lag_s[:100_000]
+
+    def exchange(
+        self,
+        step: int,
+        t_s: float,
+        pt: PowertrainState | None,
+        intent: LeverIntent | None,
+        cues_on: bool = True,
+    ) -> LeverState | None:
+        if self._lease is not None:
+            self._lease.renew()
+        req = self._publish_inputs(step, t_s, pt, intent, cues_on)
+        if req is not None:
+            self._sent_wall[t_s] = time.perf_counter()
+            if len(self._sent_wall) > 1000:
+                del self._sent_wall[next(iter(self._sent_wall))]
+            self._req.put(req, t_s=t_s)
+        scene = self._scenes.latest()
+        if scene is not None:
+            self.last_scene = scene
+        self._states.latest()
+        if not self.watch.alive():
+            with self._lock:
+                self._down("liveliness token absent")
+            return None
+        state = self._states.last
+        age = self._states.age_s()
+        if state is None or age is None or age > self.stale_s:
+            if state is not None:
+                self.stale_count += 1
+                with self._lock:
+                    self._down(f"lever state older than {self.stale_s} s")
+            return None
+        why = self.device.check(t_s, state) if self.device is not None else ""
+        if why:
+            with self._lock:
+                self._down(why)
+            return None
+        self._mark_up(t_s)
+        self.last_state = state
+        return state
+
+    @property
+    def healthy(self) -> bool:
+        return super().healthy and (self.device is None or self.device.alive())
+
+    def pop_events(self) -> list[Event]:
+        out = super().pop_events()
+        return out + self.device.pop_events() if self.device is not None else out
+
+    def close(self) -> None:
+        if self.device is not None:
+            self.device.close()
+        super().close()
+
+    def _inputs(self) -> tuple[Any, ...]:
+        return (self._states, self._scenes)
+
+    def lag_stats(self) -> dict[str, float]:
+        lag = np.asarray(self._lag_s) * 1e3
+        if lag.size == 0:
+            return {}
+        return {
+            "lag_p50_ms": round(float(np.percentile(lag, 50)), 3),
+            "lag_p99_ms": round(float(np.percentile(lag, 99)), 3),
+            "lag_max_ms": round(float(lag.max()), 3),
+        }
+
+    def stats(self) -> dict[str, Any]:
+        out = super().stats()
+        out.update(mode="realtime", stale=self.stale_count, **self.lag_stats())
+        if self.device is not None:
+            out.update(self.device.stats())
+        return out
