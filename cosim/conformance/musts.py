@@ -39,9 +39,11 @@ from cosim.contracts.messages import Bump, DeviceInfo, Graininess, HapticScene, 
 from cosim.contracts.scene_bounds import FORCE_RANGE_N, WIDTH_RANGE_M
 from lever import faults
 
-MAX_RAMP_N_S = 1000.0
+MAX_RAMP_N_S = 500.0
 """The fastest change of a pattern level the protocol allows (a 20 N step ramps over at
-least 20 ms). The simulated device ramps at 200 N/s, the minimal example at 1000 N/s."""
+least 40 ms). The simulated device ramps at 200 N/s, the minimal example at 500 N/s. Slow
+enough that a step of a 20 N level shows as one even across a 30 ms stall of a device's
+state loop (a loaded machine stalls a Python device's loop by 10-20 ms)."""
 RAMP_TOLERANCE = 0.25
 """Allowance on MAX_RAMP_N_S for a device's clock jitter between two states."""
 OVERFLOW_N = 1.7e308

@@ -47,9 +47,9 @@ SCENE_TIMEOUT_S = 0.05
 """Watchdog: no valid scene for this long -> fade to neutral (the sender sends at >= 50 Hz)."""
 FADE_S = 0.03
 """Time the fade from full level to neutral takes: timeout + fade must stay within 0.1 s."""
-SLEW_N_S = 1000.0
-"""Largest rate of change of the rendered force: every change of level ramps, at most 1000 N/s
-(the protocol's bound); the fade after the watchdog is quicker (FADE_S from any level)."""
+SLEW_N_S = 500.0
+"""Largest rate of change of the rendered force: every change of level ramps, at most 500 N/s
+(the protocol's bound); the fade after the watchdog overrides it (FADE_S from any level)."""
 MAX_BUMPS = 4
 PATTERNS = ("friction", "bump", "graininess", "return_force")
 LEASE_MS = 500
@@ -275,7 +275,10 @@ class MinimalLever:
             self.force_ref_N = 0.0
             return 0.0
         target = min(max(target, -FORCE_LIMIT_N), FORCE_LIMIT_N)
-        dmax = SLEW_N_S * dt_s
+        # the fade overrides the ramp: from any level to zero within FADE_S
+        fading = now_s - self.scene_rx_s > SCENE_TIMEOUT_S
+        slew = max(SLEW_N_S, FORCE_LIMIT_N / FADE_S) if fading else SLEW_N_S
+        dmax = slew * dt_s
         self.force_ref_N += min(max(target - self.force_ref_N, -dmax), dmax)
         if level == 0.0 and abs(self.force_ref_N) < dmax:
             self.force_ref_N = 0.0

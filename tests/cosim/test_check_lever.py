@@ -174,11 +174,14 @@ def test_device_that_does_not_fade_fails_fade_and_the_invalid_scene_rules(port):
 
 
 def check_exact(fault: str, port: int, rule: str) -> dict:
-    """A bad device fails exactly `rule`: once more on a fresh port if other (timing) rules
-    failed too on this loaded machine (the device's fault fails its rule both times)."""
+    """A bad device fails exactly `rule`: up to twice more on a fresh port if other (timing)
+    rules failed too on this loaded machine, or its rule could not be judged (a stall of the
+    device's loop across the step it looks at): the device's fault fails its rule every time."""
     rc, report = check([sys.executable, str(BAD), "--fault", fault], port)
-    if failed(report) != {rule}:
-        print("first run:", failed(report), flush=True)
+    for _ in range(2):
+        if failed(report) == {rule} and "inconclusive" not in by_name(report)[rule]["reason"]:
+            break
+        print("this run:", failed(report), flush=True)
         rc, report = check([sys.executable, str(BAD), "--fault", fault], free_port())
     assert failed(report) == {rule}, report
     assert rc == 1
@@ -187,7 +190,7 @@ def check_exact(fault: str, port: int, rule: str) -> dict:
 
 def test_a_device_that_steps_its_force_fails_ramp(port):
     r = check_exact("steps", port, "ramp")
-    assert "on a step of the scene from 0 to 20 N; allowed: at most 1000 N/s (+25 %)" in r["reason"]
+    assert "on a step of the scene from 0 to 20 N; allowed: at most 500 N/s (+25 %)" in r["reason"]
     assert r["figures"]["max_rate_N_s"] > 2000  # 20 N within one 5 ms state period: 4000 N/s
 
 
