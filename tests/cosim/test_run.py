@@ -131,3 +131,47 @@ def test_the_host_joins_a_router_with_connect_and_lease():
         while seen.get(0.5) is not None:
             n += 1
         assert 500 <= n <= 601, n
+
+
+def test_run_keeps_its_keys_under_its_run_id(capsys):
+    # --run: two runs can share a network; the host, its lever controller and the device
+    # (here the simulated one, behind the protocol) all use flightdeck/<ID>/
+    code = main(
+        ["run", "short", "--run", "lab2", "--speed", "10", "--no-web", "--no-record", "--json",
+         "--max-time", "5"]
+    )  # fmt: skip
+    assert code == 0
+    s = json.loads(capsys.readouterr().out)
+    keys = s["bus"]["messages"]["keys"]
+    assert keys and all(k.startswith("flightdeck/lab2/") for k in keys)
+    assert keys["flightdeck/lab2/lever/state"]["received"] > 100
+    assert s["bus"]["link"]["device"] is not None  # the device answered its info on lab2
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--run", "a b"], "--run 'a b': must be 1-64 of [A-Za-z0-9_-]"),
+        (["external", "--lever", "sim"], "--lever sim: scenario <built-in external>"),
+        (["--lever", "external", "--mode", "lockstep"], "runs in real time only"),
+    ],
+)
+def test_bad_lever_and_run_options_exit_2_with_one_line(argv, message):
+    r = subprocess.run(
+        [sys.executable, "-m", "cosim", "run", *argv, "--no-web", "--no-record"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert r.returncode == 2
+    assert message in r.stderr and "Traceback" not in r.stderr
+
+
+def test_help_lists_the_built_in_scenarios_and_the_real_lever_recipe():
+    r = subprocess.run(
+        [sys.executable, "-m", "cosim", "run", "--help"], capture_output=True, text=True, timeout=60
+    )
+    text = " ".join(r.stdout.split())
+    assert r.returncode == 0
+    assert "built-in name (default, external, fly, short)" in text
+    assert "`cosim run --lever external`" in text and "--run ID" in text
