@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -106,6 +107,10 @@ def test_minimal_example_device_is_conformant(port):
     assert report["passed"] is True
     assert report["info"]["device_id"] == "minimal-0001"
     assert by_name(report)["state_rate"]["figures"]["rate_Hz"] == pytest.approx(200, rel=0.1)
+    # docs/lever-protocol.md's table lists exactly the rules the checker runs, in order
+    doc = (ROOT / "docs" / "lever-protocol.md").read_text()
+    table = doc[doc.index("## 10. Conformance") : doc.index("## 11.")]
+    assert re.findall(r"^\| `(\w+)` \|", table, flags=re.M) == [c["name"] for c in report["checks"]]
 
 
 @pytest.mark.parametrize(
