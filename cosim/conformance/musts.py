@@ -95,13 +95,15 @@ be judged, and a loaded machine stalls now and then."""
 
 
 def _rise(rx: list[Any], max_dt: float) -> tuple[float, float, float]:
-    """(fastest change in N/s, its size in N, N of change judged) between states at most
-    `max_dt` apart on the device's clock."""
+    """(fastest rise in N/s, its size in N, N of rise judged) between states at most `max_dt`
+    apart on the device's clock. Only rises of |force_ref_N| count: a fall is the fade of a
+    device whose watchdog tripped during a stall of the checker's sender, and the fade
+    overrides the ramps."""
     worst, at, judged = 0.0, 0.0, 0.0
     for a, b in itertools.pairwise(rx):
         dt = b.state.t_s - a.state.t_s
-        change = abs(b.state.force_ref_N - a.state.force_ref_N)
-        if 0 < dt <= max_dt:
+        change = abs(b.state.force_ref_N) - abs(a.state.force_ref_N)
+        if 0 < dt <= max_dt and change > 0:
             judged += change
             if change / dt > worst:
                 worst, at = change / dt, change
