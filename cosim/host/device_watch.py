@@ -37,6 +37,8 @@ log = logging.getLogger("cosim.device")
 
 POSITION_MARGIN_M = 0.002
 """A position may exceed the stroke by this much (docs/lever-protocol.md, LeverState)."""
+_NEWS = frozenset({"device_up", "device_info", "device_rate_ok", "lever_state_ok"})
+"""Events that report a recovery or a normal start: logged at INFO, the rest as warnings."""
 RATE_TOLERANCE = 0.2
 """The measured state rate may differ from the info's `state_rate_Hz` by this fraction before
 the host warns (the checker holds a device to +-10 %; the host allows for a loaded machine)."""
@@ -123,7 +125,10 @@ class DeviceWatch:
     def _event(self, kind: str, detail: str, value: float = 0.0) -> None:
         with self._lock:
             self.events.append(Event(t_s=self._t_s, kind=kind, detail=detail, value=value))
-        log.warning("%s: %s", kind, detail)
+        if kind in _NEWS:
+            log.info("%s: %s", kind, detail)
+        else:
+            log.warning("%s: %s", kind, detail)
 
     def pop_events(self) -> list[Event]:
         with self._lock:
