@@ -256,3 +256,31 @@ def test_bad_checker_option_exits_2_without_traceback():
 def test_params_reject_a_watch_shorter_than_timeout_plus_fade():
     with pytest.raises(ValueError, match="watch_s"):
         CheckParams(watch_s=0.15)
+
+
+def test_a_second_scene_sender_on_the_run_fails_one_scene_sender(port):
+    # another process sends scenes while the checker runs (a forgotten `cosim run`)
+    import threading
+
+    from cosim.bus import BusConfig, open_bus
+    from cosim.contracts.messages import HapticScene
+
+    stop = threading.Event()
+
+    def sender() -> None:
+        with open_bus(BusConfig(connect=(f"tcp/127.0.0.1:{port}",))) as bus:
+            pub = bus.publisher(bus.keys.scene, HapticScene)
+            while not stop.wait(0.05):
+                pub.put(HapticScene(cues=("other",)))
+
+    t = threading.Thread(target=sender, daemon=True)
+    t.start()
+    try:
+        rc, report = check([sys.executable, str(EXAMPLE), "--duration", "30"], port)
+    finally:
+        stop.set()
+        t.join(5)
+    assert rc == 1 and "one_scene_sender" in failed(report)
+    r = by_name(report)["one_scene_sender"]
+    assert "from another sender on flightdeck/default/lever/scene" in r["reason"]
+    assert "allowed: 0" in r["reason"] and r["figures"]["foreign_scenes"] > 20
