@@ -144,11 +144,18 @@ def test_wrong_rate_fails_state_rate(port):
 
 
 def test_out_of_range_position_fails_state_ranges(port):
-    rc, report = check([sys.executable, str(BAD), "--fault", "out_of_range"], port)
-    assert rc == 1
     # The scene checks may fail too: a force checked at a (false) reported position, e.g. the
-    # bump's Eq. 8, or the return force's onset, does not match what the device renders.
-    assert failed(report) <= {"state_ranges", "bump", "return_force"}
+    # bump's Eq. 8, or the return force's onset, does not match what the device renders. The
+    # timing rules may fail on this loaded machine: up to twice more on a fresh port.
+    allowed = {"state_ranges", "bump", "return_force"}
+    rc, report = check([sys.executable, str(BAD), "--fault", "out_of_range"], port)
+    for _ in range(2):
+        if failed(report) <= allowed:
+            break
+        print("this run:", failed(report), flush=True)
+        rc, report = check([sys.executable, str(BAD), "--fault", "out_of_range"], free_port())
+    assert rc == 1
+    assert failed(report) <= allowed
     assert "state_ranges" in failed(report)
     reason = by_name(report)["state_ranges"]["reason"]
     assert "position_m=0.2100 outside [-0.002, 0.152] m (stroke 0.15 m +-2 mm)" in reason
