@@ -11,7 +11,7 @@ import json
 import random
 import re
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -28,9 +28,8 @@ FACTOR_KINDS = ("cues", "hand", "patterns", "scenario", "failure_time_s")
 METRICS: dict[str, str] = {
     "time_beyond_powera_s": "time with the demand beyond the power available (s)",
     "energy_beyond_powera_kJ": "energy demanded beyond the power available (kJ)",
-    "reaction_time_s": "mean reaction time, cue onset to the pilot's response (s)",
-    "cues_total": "cue episodes (demand beyond powera; battery low while assisting the ICE)",
-    "cues_missed": "cue episodes with no response within the window",
+    "cues_total": "cue episodes (wanted demand beyond powera; battery low while assisting the ICE)",
+    "cues_missed": "cue episodes not noticed (from percepts) within the window",
     "lever_reversals": "lever reversals (turning points beyond 1 mm)",
     "lever_path_m": "lever path length (m)",
     "mean_force_N": "mean absolute force at the handle (N)",
@@ -46,7 +45,7 @@ METRICS: dict[str, str] = {
 PLOT_METRICS = (
     "time_beyond_powera_s",
     "energy_beyond_powera_kJ",
-    "reaction_time_s",
+    "effort_N_s",
     "cues_missed",
     "soc_min_norm",
     "mean_force_N",
@@ -105,11 +104,17 @@ class Experiment:
     seeds: Sequence[int] | None = None
     """Explicit trial seeds, one a repetition, the same for every condition (common random
     numbers: the conditions differ only in their factors); None: seeds hashed from `seed`."""
+    measures: Mapping[str, Callable[..., float]] = field(default_factory=dict)
+    """Custom measures (Python only): column name -> a module-level function of the trial's
+    messages (`cosim.experiments.percept_trial.TrialMessages`) returning a number."""
+    record_trials: bool = False
+    """Write an MCAP recording of every trial (`recordings/ID.mcap` in the run directory)."""
     source: str = "<python>"
     base_dir: str = "."
 
     def __post_init__(self) -> None:
         _validate(self)
+        _validate_measures(self)
 
     # -- identity ----------------------------------------------------------------------------
 
@@ -126,6 +131,11 @@ class Experiment:
             "contrast": self.contrast,
             "pilot": dict(self.pilot),
             "patterns": {k: dict(v) for k, v in self.patterns.items()},
+            "measures": {
+                k: f"{getattr(f, '__module__', '?')}.{getattr(f, '__qualname__', repr(f))}"
+                for k, f in sorted(self.measures.items())
+            },
+            "record_trials": self.record_trials,
             "max_time_s": self.max_time_s,
             "metrics": dataclasses.asdict(self.metrics),
             "seeds": list(self.seeds) if self.seeds is not None else None,
@@ -317,6 +327,7 @@ TOP_KEYS = {
     "patterns",
     "metrics",
     "seeds",
+    "record_trials",
 }
 
 
@@ -416,9 +427,24 @@ def experiment_from_dict(
         patterns={k: dict(v) for k, v in patterns.items()},
         max_time_s=data.get("max_time_s"),
         metrics=metrics,
+        record_trials=data.get("record_trials", False),
         source=source,
         base_dir=base_dir,
     )
+
+
+def _validate_measures(e: Experiment) -> None:
+    if not isinstance(e.record_trials, bool):
+        raise _fail(e.source, "record_trials", f"{e.record_trials!r}: must be true or false")
+    if not isinstance(e.measures, Mapping):
+        raise _fail(e.source, "measures", "must be a mapping of column name -> function")
+    for name, fn in e.measures.items():
+        if not isinstance(name, str) or not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", name):
+            raise _fail(e.source, f"measures.{name}", "the name must be an identifier")
+        if name in METRICS or name in e.factors:
+            raise _fail(e.source, f"measures.{name}", "clashes with a metric or a factor")
+        if not callable(fn):
+            raise _fail(e.source, f"measures.{name}", f"{fn!r} is not a function")
 
 
 def load_experiment(name_or_path: str | Path) -> Experiment:

@@ -39,20 +39,21 @@ def encode_row(row: Mapping[str, Any]) -> str:
 def decode_row(text: str) -> dict[str, Any]:
     row = json.loads(text)
     for k, v in row.items():
-        if (v is None and k in METRICS) or (v is None and k.startswith("rt_")):
+        if v is None and (k in METRICS or k.startswith(("rt_", "notice_"))):
             row[k] = math.nan
     return row
 
 
 def write_results(path: Path, rows: Sequence[Mapping[str, Any]]) -> None:
-    """One row per trial, CSV (pandas.read_csv reads it); NaN written as empty."""
+    """One row per trial, CSV (pandas.read_csv reads it); NaN written as empty. Nested values
+    (a trial's episodes, its TLX answers) are left out: they have files of their own."""
     cols: list[str] = []
     for r in rows:
-        for k in r:
-            if k not in cols:
+        for k, v in r.items():
+            if k not in cols and not isinstance(v, (list, dict)):
                 cols.append(k)
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n", extrasaction="ignore")
     w.writeheader()
     for r in rows:
         w.writerow(

@@ -17,12 +17,13 @@ from cosim.bus import BusConfig
 from cosim.contracts.errors import UserError
 from cosim.experiments.definition import Experiment, Trial, condition_label
 from cosim.experiments.metrics import TrialMeter
-from cosim.experiments.workload_pilot import WorkloadPilot, WorkloadPilotParams
+from cosim.experiments.notice import movement_episodes
+from cosim.experiments.sessions import ask_tlx
+from cosim.experiments.workload_pilot import WorkloadPilotParams
 from cosim.host import scenario as sc
 from cosim.host.links import RealtimeLink
 from cosim.host.mission import run_mission
 from cosim.host.pilots import ScriptedPilot
-from lever.cues import CueParams
 
 # --- scenarios of a trial ------------------------------------------------------------------
 
@@ -155,29 +156,6 @@ def scenario_profile(scen: Any) -> Callable[..., float]:
 # --- one trial -----------------------------------------------------------------------------
 
 
-def run_trial(exp: Experiment, trial: Trial) -> dict[str, Any]:
-    """Run one trial in-process with the workload pilot; return its result row."""
-    t0 = time.perf_counter()
-    scen = trial_scenario(exp, trial)
-    params = trial_pilot_params(exp, trial)
-    pilot = WorkloadPilot(
-        scenario_profile(scen),
-        params,
-        cues_on=scen.cues_on,
-        seed=trial.seed,
-        log_every=10,
-    )
-    meter = TrialMeter(exp.metrics, intent_m=lambda: pilot.intent_now_m)
-    kwargs: dict[str, Any] = {"mode": "in-process", "pilot": pilot, "observer": meter}
-    pattern = trial.condition.get("patterns")
-    if pattern is not None and pattern != "default":
-        kwargs["cue_params"] = CueParams(**dict(exp.patterns[pattern]))
-    result = run_mission(scen, **kwargs)
-    row = _row(trial, meter, getattr(result, "summary", {}) or {}, pilot.perception_counts())
-    row["wall_s"] = round(time.perf_counter() - t0, 3)
-    return row
-
-
 def _row(
     trial: Trial, meter: TrialMeter, summary: Mapping[str, Any], counts: Mapping[str, int]
 ) -> dict[str, Any]:
@@ -195,7 +173,8 @@ def _row(
     row["response_signal"] = meter.response_signal()
     row.update({f"pilot_{k}": v for k, v in counts.items()})
     row["sim_time_s"] = round(meter.t_end, 3)
-    row["completed"] = bool(summary.get("completed", False))
+    # the scenario's mission flown to its end (a trial capped by max_time_s is not)
+    row["mission_completed"] = bool(summary.get("completed", False))
     row["status"] = "ok"
     row["error"] = ""
     return row
@@ -212,9 +191,14 @@ def run_human_trial(
     stream: Any = None,
     listen: str = "tcp/127.0.0.1:7447",
     wait_s: float = 300.0,
+    participant: str | None = None,
+    tlx: bool = False,
     **mission_kwargs: Any,
 ) -> dict[str, Any]:
-    """Run one trial in real time with a person flying it; return the same row as `run_trial`.
+    """Run one trial in real time with a person flying it; return the same row as
+    `percept_trial.run_trial`, with the cue episodes scored from the lever's movement (a
+    person's percepts are not known), the participant's id and, with `tlx`, the NASA-TLX
+    answers asked after the trial (`tlx_*` columns).
 
     source "web": the host starts the lever controller and the web view, and the person moves
     the view's virtual lever (the simulated hand, with the trial's hand set, follows the
@@ -267,4 +251,10 @@ def run_human_trial(
     row = _row(trial, meter, getattr(result, "summary", {}) or {}, {})
     row["pilot"] = f"human-{source}"
     row["wall_s"] = round(time.perf_counter() - t0, 3)
+    row["episodes"] = movement_episodes(meter.episodes, meter.t_end)
+    if participant:
+        row["participant"] = participant
+    if tlx:
+        answers = ask_tlx(sys.stdin.readline, lambda s: (stream.write(s), stream.flush()))
+        row.update({f"tlx_{k}": v for k, v in answers.items()})
     return row

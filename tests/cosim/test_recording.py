@@ -73,6 +73,7 @@ def test_not_an_mcap_file(tmp_path):
         list(read_recording(bad))
 
 
+@pytest.mark.process
 def test_sigterm_during_a_run_leaves_a_complete_readable_recording(tmp_path):
     rec = tmp_path / "run.mcap"
     proc = subprocess.Popen(
@@ -83,7 +84,7 @@ def test_sigterm_during_a_run_leaves_a_complete_readable_recording(tmp_path):
     try:
         deadline = time.monotonic() + 60
         while (not rec.exists() or rec.stat().st_size < 100_000) and time.monotonic() < deadline:
-            time.sleep(0.2)
+            time.sleep(0.2)  # polling interval: until the recording has 100 kB
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=30)
     finally:
@@ -168,18 +169,20 @@ from cosim.host.recording import Recorder
 rec = Recorder(sys.argv[1], chunk_size=16 * 1024)
 st = LeverState(position_m=0.05, velocity_m_s=0.0, force_meas_N=1.0, force_ref_N=2.0,
                 motor_force_N=3.0)
-print("ready", flush=True)
 i = 0
 try:
     while True:
         rec.write("k/lever/state", i * 0.01, st)
         i += 1
+        if i == 200:  # inside the try, with messages written: the signal may come from now on
+            print("ready", flush=True)
 except KeyboardInterrupt:
     rec.close()
     sys.exit(130)
 """
 
 
+@pytest.mark.process
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_a_signal_in_the_middle_of_writing_never_breaks_a_chunk(tmp_path, sig):
     """A writer that does nothing but write, interrupted at random moments: every file's
@@ -197,7 +200,7 @@ def test_a_signal_in_the_middle_of_writing_never_breaks_a_chunk(tmp_path, sig):
         )
         try:
             assert proc.stdout.readline().strip() == b"ready"
-            time.sleep(rng.uniform(0.05, 0.3))
+            time.sleep(rng.uniform(0.05, 0.3))  # a random moment of the writing (the point)
             proc.send_signal(sig)
             _, err = proc.communicate(timeout=30)
         finally:
