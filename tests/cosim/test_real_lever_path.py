@@ -3,7 +3,8 @@
 Real processes on loopback: `cosim run --lever external` (the README's recipe) and a device
 from tests/cosim/bad_lever_device.py (the minimal example with one fault) or the example
 itself; the test process watches the bus as an observer and plays the pilot's hand (the
-example's stand-in handle follows lever/intent).
+example's stand-in handle follows lever/intent). Slow: each test flies 8-16 simulated seconds
+in real time, with its host, lever controller and device processes.
 """
 
 from __future__ import annotations

@@ -151,7 +151,10 @@ def test_the_host_joins_a_router_with_connect_and_lease():
         assert 500 <= n <= 601, n
 
 
+@pytest.mark.bus
+@pytest.mark.slow
 def test_run_keeps_its_keys_under_its_run_id(capsys):
+    """Slow: 5 simulated seconds in real time at 10x, with its lever process."""
     # --run: two runs can share a network; the host, its lever controller and the device
     # (here the simulated one, behind the protocol) all use flightdeck/<ID>/
     code = main(
@@ -174,6 +177,7 @@ def test_run_keeps_its_keys_under_its_run_id(capsys):
         (["--lever", "external", "--mode", "lockstep"], "runs in real time only"),
     ],
 )
+@pytest.mark.process
 def test_bad_lever_and_run_options_exit_2_with_one_line(argv, message):
     r = subprocess.run(
         [sys.executable, "-m", "cosim", "run", *argv, "--no-web", "--no-record"],
@@ -185,6 +189,7 @@ def test_bad_lever_and_run_options_exit_2_with_one_line(argv, message):
     assert message in r.stderr and "Traceback" not in r.stderr
 
 
+@pytest.mark.process
 def test_help_lists_the_built_in_scenarios_and_the_real_lever_recipe():
     r = subprocess.run(
         [sys.executable, "-m", "cosim", "run", "--help"], capture_output=True, text=True, timeout=60
