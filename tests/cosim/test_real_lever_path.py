@@ -128,7 +128,8 @@ class Flight:
 def test_a_device_that_drops_its_token_is_lost_at_once(tmp_path):
     # the device undeclares alive/device 6 s after it started, and keeps publishing states
     cmd = [sys.executable, str(BAD), "--fault", "drops_token", "--fault-after", "6"]
-    with Flight(tmp_path, cmd) as f:
+    # 20 s: a loaded machine takes seconds to start the device, and the drop must come in flight
+    with Flight(tmp_path, cmd, max_time_s=20.0) as f:
         summary = f.finish()
     assert f.device_lost_s is not None, "the observer never saw alive/device go"
     lost = f.first("device_token_lost")
@@ -153,7 +154,7 @@ def test_a_device_that_drops_its_token_is_lost_at_once(tmp_path):
 def test_a_position_beyond_the_stroke_is_rejected_and_the_demand_held(tmp_path):
     # 0.2 m on a 0.15 m stroke from 6 s on: a state the host must not fly (full power)
     cmd = [sys.executable, str(BAD), "--fault", "at_0_2m", "--fault-after", "6"]
-    with Flight(tmp_path, cmd) as f:
+    with Flight(tmp_path, cmd, max_time_s=20.0) as f:
         summary = f.finish()
     rejected = f.first("lever_state_rejected")
     assert rejected is not None, [e.kind for _, e in f.events]
