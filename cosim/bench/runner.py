@@ -9,6 +9,7 @@ memory is its own and one provider's failure is reported without losing the othe
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import json
 import multiprocessing as mp
 import resource
@@ -24,6 +25,7 @@ PROVIDERS: dict[str, str] = {
     "cosim.bench.bus": "bus",
     "cosim.bench.mission": "mission",
     "cosim.bench.experiment": "experiment",
+    "cosim.bench.web": "web",
 }
 
 
