@@ -49,21 +49,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=1.0,
         help="real-time speed factor (realtime mode): 10 = ten times faster than real time",
     )
-    p.add_argument(
-        "--lever",
-        choices=("sim", "external"),
-        default=None,
-        help="sim: the simulated lever (the scenario's pilot moves it); external: a real lever "
-        "device on the bus sets the power (real time only). Default: as the scenario says "
-        "(`external` for the external scenario, else sim)",
-    )
-    p.add_argument(
-        "--run",
-        default="default",
-        metavar="ID",
-        help="run id: every key lives under flightdeck/<ID>/ (two runs can share a network); "
-        "give the same --run to the device, `cosim web` and `cosim check-lever`",
-    )
+    _add_lever_options(p)
     p.add_argument("--no-web", action="store_true", help="do not start the browser view")
     p.add_argument("--web-port", type=int, default=8080, help="port of the browser view")
     p.add_argument(
@@ -102,6 +88,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         "options above still apply; the environment variable COSIM_ZENOH_CONFIG does the same",
     )
     p.set_defaults(func=run)
+
+
+def _add_lever_options(p: argparse.ArgumentParser) -> None:
+    """--lever and --run (the real-lever path)."""
+    p.add_argument(
+        "--lever",
+        choices=("sim", "external"),
+        default=None,
+        help="sim: the simulated lever (the scenario's pilot moves it); external: a real lever "
+        "device on the bus sets the power (real time only). Default: as the scenario says "
+        "(`external` for the external scenario, else sim)",
+    )
+    p.add_argument(
+        "--run",
+        default="default",
+        metavar="ID",
+        help="run id: every key lives under flightdeck/<ID>/ (two runs can share a network); "
+        "give the same --run to the device, `cosim web` and `cosim check-lever`",
+    )
 
 
 def _with_lever(scenario: Any, lever: str | None) -> Any:
