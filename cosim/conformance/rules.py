@@ -26,8 +26,7 @@ SCENE_TIMEOUT_RANGE_S = (0.02, 0.09)
 """A device's scene watchdog timeout: at least two periods of a 100 Hz sender, and short
 enough to leave time for the fade."""
 FADE_DEADLINE_S = 0.1
-"""The pattern force must be gone this long after the last valid scene."""
-"""The pattern force must be gone this long after the scene watchdog expires."""
+"""The pattern force must be gone this long after the last valid scene, from any level."""
 STROKE_RANGE_M = (0.01, 1.0)
 FORCE_LIMIT_RANGE_N = (1.0, 500.0)
 
@@ -77,6 +76,8 @@ class CheckParams:
     max_speed_m_s: float = 5.0
     known_faults: int = sum(faults.NAMES)
     """Bit mask of the fault bits the protocol defines (lever/faults.py)."""
+    fade_deadline_s: float = FADE_DEADLINE_S
+    """The protocol's deadline: pattern force gone this long after the last valid scene."""
 
     def __post_init__(self) -> None:
         require(
@@ -224,7 +225,9 @@ def check_stream(
     report.add(
         "state_rate",
         ok,
-        f"{rate:.1f} Hz measured, info says {want:g} Hz (allowed +-{p.rate_tolerance * 100:g} %)",
+        f"{rate:.1f} Hz measured, info says {want:g} Hz (allowed "
+        f"{want * (1 - p.rate_tolerance):g}-{want * (1 + p.rate_tolerance):g} Hz, "
+        f"+-{p.rate_tolerance * 100:g} %)",
         rate_Hz=round(rate, 2),
     )
 
@@ -273,7 +276,8 @@ def check_ranges(report: Report, p: CheckParams, info: DeviceInfo, rx: list[Rx])
         if not -pm <= s.position_m <= info.stroke_m + pm:
             bad(
                 "position",
-                f"position_m={s.position_m:.4f} outside [0, {info.stroke_m:g}] m (stroke)",
+                f"position_m={s.position_m:.4f} outside [{-pm:g}, {info.stroke_m + pm:g}] m "
+                f"(stroke {info.stroke_m:g} m +-{pm * 1e3:g} mm)",
             )
         if abs(s.velocity_m_s) > p.max_speed_m_s:
             bad(

@@ -38,7 +38,8 @@ class RunStats:
         if scene is not None:
             cue_steps = self.cue_steps
             for c in scene.cues:
-                cue_steps[c] += 1
+                if c in cue_steps:  # a foreign scene's names (a second sender) are not ours
+                    cue_steps[c] += 1
         if pt.soc_norm < self.soc_min:
             self.soc_min = pt.soc_norm
         if lever is not None:
