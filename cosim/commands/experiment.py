@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from cosim.contracts.errors import UserError
 
@@ -40,6 +41,32 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--max-trials", type=int, default=None, help="run at most this many new trials, then stop"
     )
     p.add_argument(
+        "--cluster",
+        default=None,
+        metavar="SPEC",
+        help="run the trials on Dask: local:N, tcp://HOST:PORT (a scheduler), or slurm|pbs|sge "
+        "with --cluster-config (needs flightdeck-cosim[cluster]; docs/experiments.md)",
+    )
+    p.add_argument(
+        "--cluster-config",
+        default=None,
+        metavar="FILE",
+        help="TOML job template for --cluster slurm|pbs|sge (jobs, batch, [job])",
+    )
+    p.add_argument(
+        "--shard",
+        default=None,
+        metavar="I/N",
+        help="run only every N-th trial, starting at the I-th (N machines without a scheduler)",
+    )
+    p.add_argument(
+        "--merge",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="first copy the finished trials of another run directory (another shard); repeatable",
+    )
+    p.add_argument(
         "--human",
         choices=("web", "device"),
         default=None,
@@ -58,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
     # imported when the command runs, not when `cosim` builds its parser (JSBSim, numba)
     from cosim.experiments.definition import builtin_experiments, load_experiment
     from cosim.experiments.runner import run_experiment, run_human_experiment
+    from cosim.scaleout.cluster import make_executor, parse_shard
 
     if args.list:
         for name in builtin_experiments():
@@ -70,6 +98,11 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--jobs {args.jobs}: must be >= 1")
     if args.max_trials is not None and args.max_trials < 0:
         raise UserError(f"--max-trials {args.max_trials}: must be >= 0")
+    shard = parse_shard(args.shard)
+    if args.human and (args.cluster or shard or args.merge):
+        raise UserError("--human runs one trial at a time here: no --cluster, --shard or --merge")
+    if args.cluster_config and not args.cluster:
+        raise UserError("--cluster-config: give --cluster slurm|pbs|sge with it")
     exp = load_experiment(args.experiment)
     if args.human:
         kw = {"listen": args.listen} if args.human == "device" else {}
@@ -77,17 +110,25 @@ def run(args: argparse.Namespace) -> int:
             exp, args.out, source=args.human, run_id=args.run_id, fresh=args.fresh, **kw
         )
     else:
-        result = run_experiment(
-            exp,
-            args.out,
-            jobs=args.jobs,
-            progress=not args.quiet,
-            fresh=args.fresh,
-            max_trials=args.max_trials,
-        )
-    total = len(exp.trials())
+        # the executor first: an unreachable scheduler or a bad template writes nothing
+        executor = make_executor(args.cluster, args.jobs, args.cluster_config)
+        try:
+            result = run_experiment(
+                exp,
+                args.out,
+                progress=not args.quiet,
+                fresh=args.fresh,
+                max_trials=args.max_trials,
+                executor=executor,
+                shard=shard,
+                merge=[Path(m) for m in args.merge],
+            )
+        finally:
+            executor.close()
+    total = len(shard.take(exp.trials())) if shard else len(exp.trials())
     print(
-        f"experiment {exp.name}: {len(result.rows)} of {total} trials done "
+        f"experiment {exp.name}{f' shard {shard}' if shard else ''}: "
+        f"{len(result.rows)} of {total} trials done "
         f"({result.ran} run now, {result.skipped} kept from before, {result.failed} failed)",
         file=sys.stderr,
     )

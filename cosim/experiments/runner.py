@@ -19,10 +19,11 @@ factor's effect sizes), `report.md`, `report.html`, `<name>.png` and `plots/<met
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import json
-import multiprocessing as mp
 import os
+import shutil
 import sys
 import time
 from collections.abc import Callable
@@ -35,6 +36,8 @@ from cosim.experiments.definition import Experiment, Trial
 from cosim.experiments.report import write_report
 from cosim.experiments.results import atomic_write, decode_row, encode_row, write_results
 from cosim.experiments.trials import check_scenarios, run_human_trial, run_trial
+from cosim.scaleout.cluster import Shard, version_tag, worker_identity
+from cosim.scaleout.executor import Executor, PoolExecutor
 
 # --- the runner ----------------------------------------------------------------------------
 
@@ -124,24 +127,68 @@ def _prepare_dir(exp: Experiment, out_dir: Path, fresh: bool) -> dict[str, dict[
     return done
 
 
+def _error_row(trial: Trial, exc: BaseException) -> dict[str, Any]:
+    return {
+        "trial_id": trial.trial_id,
+        "order": trial.order,
+        "condition": trial.label,
+        "condition_index": trial.condition_index,
+        "rep": trial.rep,
+        "seed": trial.seed,
+        **{k: v for k, v in trial.condition.items()},
+        "status": "error",
+        "error": f"{type(exc).__name__}: {exc}",
+    }
+
+
 def _worker(args: tuple[Experiment, Trial, Callable[..., dict[str, Any]]]) -> dict[str, Any]:
+    """One trial on whatever worker runs it; the row names that worker and its code version."""
     exp, trial, fn = args
     try:
-        return fn(exp, trial)
+        row = fn(exp, trial)
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # a failed trial is a row, not the end of the experiment
-        return {
-            "trial_id": trial.trial_id,
-            "order": trial.order,
-            "condition": trial.label,
-            "condition_index": trial.condition_index,
-            "rep": trial.rep,
-            "seed": trial.seed,
-            **{k: v for k, v in trial.condition.items()},
-            "status": "error",
-            "error": f"{type(exc).__name__}: {exc}",
-        }
+        row = _error_row(trial, exc)
+    return {**row, **worker_identity()}
+
+
+def _lost(
+    args: tuple[Experiment, Trial, Callable[..., dict[str, Any]]], exc: BaseException
+) -> dict[str, Any]:
+    """A trial whose worker died more often than the cluster retries it: a failed row."""
+    return {**_error_row(args[1], exc), "worker_host": "", "code_version": ""}
+
+
+def merge_runs(exp: Experiment, out: Path, sources: list[Path]) -> int:
+    """Copy the finished trials of other run directories of the same definition into `out`.
+
+    For shards run on several machines: each source must hold trials of this very definition
+    (its `experiment.json` digest); a trial already in `out` is kept, never written twice.
+    """
+    copied = 0
+    for src in sources:
+        marker = src / "experiment.json"
+        try:
+            digest = json.loads(marker.read_text("utf-8")).get("digest")
+        except (OSError, json.JSONDecodeError):
+            raise UserError(
+                f"--merge {src}: not a run directory (no readable experiment.json)"
+            ) from None
+        if digest != exp.digest():
+            raise UserError(f"--merge {src}: its trials are of another experiment definition")
+        for f in sorted((src / "trials").glob("*.json")):
+            dest = out / "trials" / f.name
+            if dest.exists():
+                continue
+            try:
+                row = decode_row(f.read_text("utf-8"))
+            except (OSError, json.JSONDecodeError):
+                continue  # a file cut short: that trial runs again
+            if row.get("status") == "ok":
+                shutil.copyfile(f, dest)
+                copied += 1
+    return copied
 
 
 def run_experiment(
@@ -153,29 +200,50 @@ def run_experiment(
     trial_fn: Callable[[Experiment, Trial], dict[str, Any]] = run_trial,
     max_trials: int | None = None,
     stream: Any = None,
+    executor: Executor | None = None,
+    shard: Shard | None = None,
+    merge: list[Path] | tuple[Path, ...] = (),
 ) -> ExperimentRun:
     """Run every trial not yet in `out_dir`, then write results, summary, report and plots.
 
-    `jobs` worker processes (default: the machine's cores); `max_trials` stops after that many
-    new trials (for a partial run; the rest run on the next call).
+    The trials run on `executor` (default: a local pool of `jobs` processes, the machine's
+    cores); `shard` keeps only this machine's part of the trials; `merge` first copies the
+    finished trials of other run directories (other shards); `max_trials` stops after that
+    many new trials (for a partial run; the rest run on the next call). Rows are written here,
+    as they arrive, whatever runs them.
     """
     out = Path(out_dir) if out_dir is not None else Path("experiments") / exp.name
     check_scenarios(exp)
     done = _prepare_dir(exp, out, fresh)
+    if merge:
+        merge_runs(exp, out, [Path(m) for m in merge])
+        done = _prepare_dir(exp, out, False)
     trials = exp.trials()
-    todo = [t for t in trials if t.trial_id not in done]
+    mine = shard.take(trials) if shard is not None else trials
+    todo = [t for t in mine if t.trial_id not in done]
     if max_trials is not None:
         todo = todo[:max_trials]
-    jobs = max(1, int(jobs or os.cpu_count() or 1))
-    skipped = len(trials) - len([t for t in trials if t.trial_id not in done])
-    bar = Progress(len(trials), skipped, stream, progress)
+    executor = executor or PoolExecutor(max(1, int(jobs or os.cpu_count() or 1)))
+    version = version_tag()
+    skipped = len(mine) - len([t for t in mine if t.trial_id not in done])
+    bar = Progress(len(mine), skipped, stream, progress)
     ran = failed = 0
     stream = stream or sys.stderr
     if progress and done:
         stream.write(f"resuming: {len(done)} of {len(trials)} trials already done in {out}\n")
 
+    written: set[str] = set()
+
     def keep(row: dict[str, Any]) -> None:
         nonlocal ran, failed
+        if row["trial_id"] in written:
+            return  # never written twice, whatever an executor delivered
+        written.add(row["trial_id"])
+        if row.get("code_version") not in (version, ""):
+            raise UserError(
+                f"worker {row.get('worker_host')} ran flightdeck-cosim {row.get('code_version')}, "
+                f"this process {version}: its trial {row['trial_id']} is not kept"
+            )
         ok = row.get("status") == "ok"
         ran += 1
         failed += 0 if ok else 1
@@ -187,23 +255,12 @@ def run_experiment(
         bar.update(row.get("condition", ""), ok)
 
     t_start = time.perf_counter()
-    if jobs == 1 or len(todo) <= 1:
-        for t in todo:
-            keep(_worker((exp, t, trial_fn)))
-    else:
-        # spawned workers (a fresh interpreter each: JSBSim and the JIT start clean); on Ctrl-C
-        # the workers are terminated at once and only finished trials are kept
-        ctx = mp.get_context("spawn")
-        pool = ctx.Pool(min(jobs, len(todo)))
-        try:
-            for row in pool.imap_unordered(_worker, [(exp, t, trial_fn) for t in todo]):
-                keep(row)
-        except BaseException:
-            pool.terminate()
-            pool.join()
-            raise
-        pool.close()
-        pool.join()
+    if progress and executor.dashboard:
+        stream.write(f"{executor.label}: dashboard {executor.dashboard}\n")
+    items = [(exp, t, trial_fn) for t in todo]
+    with contextlib.closing(executor.map_unordered(_worker, items, _lost)) as results:
+        for row in results:
+            keep(row)
     trials_wall_s = time.perf_counter() - t_start
     rows = [
         done[t.trial_id]
