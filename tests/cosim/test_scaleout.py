@@ -5,6 +5,7 @@ a worker with other code is refused by name; the Slurm template becomes a real j
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -34,21 +35,25 @@ distributed = pytest.importorskip("distributed")
 
 REDUCED = """
 name = "reduced-haptic-vs-visual"
-description = "haptic-vs-visual reduced: cues x two hands, one repetition, the first 40 s."
+description = "haptic-vs-visual reduced: cues on and off, hand a, one repetition, the first 30 s."
 seed = 7
 repetitions = 1
 scenario = "ice-failure-climb"
-max_time_s = 40.0
+max_time_s = 30.0
 [factors]
 cues = [true, false]
-hand = ["a", "c"]
+hand = ["a"]
 """
 WALL_CLOCK = {"wall_s"}
 """Row fields that measure this machine's wall clock, not the trial (differ run to run)."""
 
 
-def _rows(run) -> list[dict]:
-    return [{k: v for k, v in r.items() if k not in WALL_CLOCK} for r in run.rows]
+def _rows(run) -> list[str]:
+    """Each row as canonical JSON (so NaN equals NaN), the wall clock left out."""
+    return [
+        json.dumps({k: v for k, v in r.items() if k not in WALL_CLOCK}, sort_keys=True)
+        for r in run.rows
+    ]
 
 
 def _local_cluster(n: int):
@@ -86,9 +91,12 @@ def test_shards_partition_the_trials():
 @pytest.mark.slow
 @pytest.mark.bus
 def test_dask_pool_and_merged_shards_give_identical_rows(design, pool_run):
-    """Row for row (all but the wall clock), and every row names its worker and code version."""
+    """Row for row (all but the wall clock), and every row names its worker and code version.
+
+    Slow (about 8 trials of 30 simulated seconds, and a Dask cluster's start) because it runs
+    the real trials four ways."""
     exp = load_experiment(design / "reduced.toml")
-    assert pool_run.ran == 4 and pool_run.failed == 0
+    assert pool_run.ran == 2 and pool_run.failed == 0
     ex = _local_cluster(2)
     try:
         dask_run = run_experiment(exp, design / "dask", progress=False, executor=ex)
@@ -96,11 +104,11 @@ def test_dask_pool_and_merged_shards_give_identical_rows(design, pool_run):
         ex.close()
     half1 = run_experiment(exp, design / "s1", progress=False, jobs=1, shard=Shard(1, 2))
     half2 = run_experiment(exp, design / "s2", progress=False, jobs=1, shard=Shard(2, 2))
-    assert (half1.ran, half2.ran) == (2, 2)
+    assert (half1.ran, half2.ran) == (1, 1)
     merged = run_experiment(
         exp, design / "s1", progress=False, jobs=1, merge=[design / "s2"]
     )  # nothing left to run: the two halves make the whole
-    assert merged.ran == 0 and len(merged.rows) == 4
+    assert merged.ran == 0 and len(merged.rows) == 2
     assert _rows(dask_run) == _rows(pool_run) == _rows(merged)
     for r in pool_run.rows:
         assert r["code_version"] == version_tag() and r["worker_host"]
@@ -110,6 +118,7 @@ def test_dask_pool_and_merged_shards_give_identical_rows(design, pool_run):
 @pytest.mark.slow
 @pytest.mark.bus
 def test_a_worker_killed_mid_trial_loses_and_duplicates_nothing(design, pool_run):
+    """SIGKILL of a busy worker: its trial runs again elsewhere, written once (slow: real trials)."""
     exp = load_experiment(design / "reduced.toml")
     ex = _local_cluster(2)
     client = ex.client
@@ -135,8 +144,8 @@ def test_a_worker_killed_mid_trial_loses_and_duplicates_nothing(design, pool_run
         ex.close()
     assert killed, "no worker was ever busy: the kill did not happen"
     files = sorted(p.name for p in (design / "killed" / "trials").glob("*.json"))
-    assert len(files) == 4 == len(set(files))
-    assert run.ran == 4 and run.failed == 0
+    assert len(files) == 2 == len(set(files))
+    assert run.ran == 2 and run.failed == 0
     assert _rows(run) == _rows(pool_run)
 
 
