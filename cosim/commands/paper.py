@@ -6,9 +6,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import sys
 import time
 
 from cosim.contracts.errors import UserError
+from cosim.scaleout.cluster import make_executor
+from cosim.scaleout.executor import DaskExecutor
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -40,6 +43,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="move the default point of an unknown inside its declared range (repeatable)",
     )
     p.add_argument("--workers", type=int, default=0, help="worker processes (0: one per core)")
+    p.add_argument(
+        "--cluster",
+        default=None,
+        metavar="SPEC",
+        help="run the grid points on Dask: local:N, tcp://HOST:PORT or slurm|pbs|sge with "
+        "--cluster-config (needs flightdeck-cosim[cluster]; docs/experiments.md, on a cluster)",
+    )
+    p.add_argument(
+        "--cluster-config", default=None, metavar="FILE", help="TOML job template for --cluster"
+    )
     p.add_argument("--quick", action="store_true", help="shorter runs (for tests)")
     p.set_defaults(func=run)
 
@@ -61,9 +74,21 @@ def run(args: argparse.Namespace) -> int:
             os.makedirs(args.out, exist_ok=True)
         except OSError as exc:
             raise UserError(f"cannot create --out directory {args.out!r}: {exc}") from None
+    if args.cluster_config and not args.cluster:
+        raise UserError("--cluster-config: give --cluster slurm|pbs|sge with it")
     t0 = time.perf_counter()
     jobs = paper.grid_jobs(args.grid, args.quick, base)
-    if len(jobs) == 1 or args.workers == 1:
+    if args.cluster:
+        dask = make_executor(args.cluster, config=args.cluster_config)
+        if not isinstance(dask, DaskExecutor):
+            raise UserError(f"--cluster {args.cluster}: not a Dask cluster")
+        if dask.dashboard and not args.json:
+            print(f"{dask.label}: dashboard {dask.dashboard}", file=sys.stderr)
+        try:
+            result = paper.reproduce(args.quick, args.grid, base, executor=dask.futures())
+        finally:
+            dask.close()
+    elif len(jobs) == 1 or args.workers == 1:
         result = paper.reproduce(args.quick, args.grid, base, serial=True)
     else:
         with paper.default_executor(args.workers or None) as ex:

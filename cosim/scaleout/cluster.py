@@ -18,6 +18,7 @@ SHA-256 of the source) is compared at start, and a worker that differs is refuse
 from __future__ import annotations
 
 import inspect
+import logging
 import os
 import re
 import socket
@@ -205,6 +206,7 @@ def make_executor(
             processes=True,
             host="127.0.0.1",
             dashboard_address="127.0.0.1:0",
+            silence_logs=logging.ERROR,  # Dask's own chatter stays off the progress line
         )
         client = distributed.Client(lc)
         return DaskExecutor(client, lc, label=f"dask local:{n}", batch=batch)

@@ -133,6 +133,10 @@ class DaskExecutor:
                 fut.cancel()
             raise
 
+    def futures(self) -> Any:
+        """The cluster as a `concurrent.futures.Executor` (for code that takes one)."""
+        return self.client.get_executor(pure=False)
+
     def close(self) -> None:
         try:
             self.client.close()
