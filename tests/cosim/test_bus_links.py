@@ -27,6 +27,8 @@ from tests.cosim.busutil import (
     wait_for,
 )
 
+pytestmark = pytest.mark.bus
+
 LMAP = PowerLeverMap()
 
 

@@ -20,6 +20,8 @@ import pytest
 from cosim.experiments.definition import Experiment, load_experiment
 from cosim.experiments.runner import run_experiment
 
+pytestmark = pytest.mark.process
+
 SMALL = """
 name = "small"
 description = "Two cue conditions x two hand sets, one repetition, the first 80 s of the variant."
@@ -59,7 +61,7 @@ def interrupted_then_resumed(small):
         while time.monotonic() < deadline and proc.poll() is None:
             if len(list((out / "trials").glob("*.json"))) >= 1:
                 break
-            time.sleep(0.05)
+            time.sleep(0.05)  # polling interval: until the first trial's file is written
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=30)
     finally:

@@ -25,6 +25,7 @@ def _messages(path):
 
 
 def test_lockstep_short_mission_completes_and_equals_in_process(tmp_path):
+    """Slow: the short mission twice, in lockstep with a lever process and in process."""
     lock = run_mission("short", mode="lockstep", record=tmp_path / "lock.mcap", run_id="e-lock")
     proc = run_mission("short", mode="in-process", record=tmp_path / "inproc.mcap")
     a, b = lock.summary, proc.summary
@@ -48,6 +49,7 @@ def test_lockstep_short_mission_completes_and_equals_in_process(tmp_path):
 
 
 def test_realtime_short_mission_at_a_speed_factor_completes():
+    """Slow: the short mission in real time (at a speed factor) with a lever process."""
     r = run_mission("short", mode="realtime", speed=10.0, run_id="e-rt")
     s = r.summary
     assert s["completed"], s
@@ -75,12 +77,14 @@ def test_run_control_and_virtual_lever_from_the_bus():
                 fail = bus.publisher(k.cmd("fail"), Command, reliable=True)
                 cues = bus.publisher(k.cmd("cues"), Command, reliable=True)
                 intent = bus.publisher(k.intent, LeverIntent)
-                time.sleep(1.0)
+                # the host's subscriptions reached this session: nothing put is lost
+                assert fail.wait_matching(30.0) and cues.wait_matching(30.0)
+                assert intent.wait_matching(30.0)
                 fail.put(Command(name="fail", value="ice"))
                 cues.put(Command(name="cues", value="off"))
                 for _ in range(20):
                     intent.put(LeverIntent(position_m=0.05, source="web"))
-                    time.sleep(0.05)
+                    time.sleep(0.05)  # pacing: a hand on the web lever for a second
                 done.wait(20)
 
         threading.Thread(target=go, daemon=True).start()
@@ -111,15 +115,25 @@ def test_lever_killed_mid_run_the_host_flies_on_fail_safe(tmp_path):
     import signal
     import threading
 
+    from cosim.bus import BusConfig, open_bus
+    from cosim.contracts.messages import PowertrainState
+
     killed = {}
 
     def killer(info):
         def go():
             import time
 
-            time.sleep(2.0)
-            os.kill(info["lever_pid"], signal.SIGKILL)
-            killed["t"] = time.monotonic()
+            # mid-run: once the host has published its powertrain at 5 s of simulated time
+            with open_bus(BusConfig(run="e-kill", connect=(info["bus_endpoint"],))) as bus:
+                sub = bus.subscriber(bus.keys.powertrain, PowertrainState, queue_size=256)
+                deadline = time.monotonic() + 60.0
+                while time.monotonic() < deadline:
+                    m = sub.get(1.0)
+                    if m is not None and m.t_s >= 5.0:
+                        os.kill(info["lever_pid"], signal.SIGKILL)
+                        killed["t"] = m.t_s
+                        return
 
         threading.Thread(target=go, daemon=True).start()
 
@@ -143,6 +157,7 @@ def test_lever_killed_mid_run_the_host_flies_on_fail_safe(tmp_path):
 
 
 def test_a_lever_controller_that_cannot_start_is_reported_at_once():
+    """Slow: starts a lever controller process that must fail on its own."""
     from cosim.contracts.errors import UserError
     from cosim.host.scenario import load_scenario
 
@@ -157,19 +172,25 @@ def test_reset_and_scenario_choice_from_the_bus_start_over(tmp_path):
     import time
 
     from cosim.bus import BusConfig, open_bus
-    from cosim.contracts.messages import Command
+    from cosim.contracts.messages import Command, Event
 
     done = threading.Event()
 
     def operator(info):
         def go():
             with open_bus(BusConfig(run="e-reset", connect=(info["bus_endpoint"],))) as bus:
+                events = bus.subscriber(bus.keys.events, Event, queue_size=256)
                 reset = bus.publisher(bus.keys.cmd("reset"), Command, reliable=True)
                 scen = bus.publisher(bus.keys.cmd("scenario"), Command, reliable=True)
-                time.sleep(1.0)
+                assert reset.wait_matching(30.0) and scen.wait_matching(30.0)
                 scen.put(Command(name="scenario", value="nosuch"))  # rejected, run goes on
                 reset.put(Command(name="reset"))
-                time.sleep(1.0)
+                # the scenario choice only once the reset has started the run again
+                deadline = time.monotonic() + 60.0
+                while time.monotonic() < deadline:
+                    e = events.get(1.0)
+                    if e is not None and e.kind == "start" and e.t_s > 0.0:  # not the first
+                        break
                 scen.put(Command(name="scenario", value="default"))
                 done.wait(20)
 
