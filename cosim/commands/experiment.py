@@ -41,32 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--max-trials", type=int, default=None, help="run at most this many new trials, then stop"
     )
-    p.add_argument(
-        "--cluster",
-        default=None,
-        metavar="SPEC",
-        help="run the trials on Dask: local:N, tcp://HOST:PORT (a scheduler), or slurm|pbs|sge "
-        "with --cluster-config (needs flightdeck-cosim[cluster]; docs/experiments.md)",
-    )
-    p.add_argument(
-        "--cluster-config",
-        default=None,
-        metavar="FILE",
-        help="TOML job template for --cluster slurm|pbs|sge (jobs, batch, [job])",
-    )
-    p.add_argument(
-        "--shard",
-        default=None,
-        metavar="I/N",
-        help="run only every N-th trial, starting at the I-th (N machines without a scheduler)",
-    )
-    p.add_argument(
-        "--merge",
-        action="append",
-        default=[],
-        metavar="DIR",
-        help="first copy the finished trials of another run directory (another shard); repeatable",
-    )
+    _scaleout_options(p)
     p.add_argument(
         "--human",
         choices=("web", "device"),
@@ -105,6 +80,36 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--tlx", action="store_true", help="--human: ask the NASA-TLX after every trial")
     p.set_defaults(func=run)
+
+
+def _scaleout_options(p: argparse.ArgumentParser) -> None:
+    """--cluster, --cluster-config, --shard, --merge (docs/experiments.md, on a cluster)."""
+    p.add_argument(
+        "--cluster",
+        default=None,
+        metavar="SPEC",
+        help="run the trials on Dask: local:N, tcp://HOST:PORT (a scheduler), or slurm|pbs|sge "
+        "with --cluster-config (needs flightdeck-cosim[cluster]; docs/experiments.md)",
+    )
+    p.add_argument(
+        "--cluster-config",
+        default=None,
+        metavar="FILE",
+        help="TOML job template for --cluster slurm|pbs|sge (jobs, batch, [job])",
+    )
+    p.add_argument(
+        "--shard",
+        default=None,
+        metavar="I/N",
+        help="run only every N-th trial, starting at the I-th (N machines without a scheduler)",
+    )
+    p.add_argument(
+        "--merge",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="first copy the finished trials of another run directory (another shard); repeatable",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

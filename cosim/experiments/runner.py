@@ -269,43 +269,13 @@ def run_experiment(
         todo = todo[:max_trials]
     own_executor = executor is None
     executor = executor or PoolExecutor(max(1, int(jobs or os.cpu_count() or 1)))
-    version = version_tag()
     skipped = len(mine) - len([t for t in mine if t.trial_id not in done])
-    bar = Progress(len(mine), skipped, stream, progress)
-    ran = failed = 0
     stream = stream or sys.stderr
     if progress and done:
         stream.write(f"resuming: {len(done)} of {len(trials)} trials already done in {out}\n")
-
-    written: set[str] = set()
-
-    def keep(row: dict[str, Any]) -> None:
-        nonlocal ran, failed
-        if row["trial_id"] in written:
-            return  # never written twice, whatever an executor delivered
-        written.add(row["trial_id"])
-        if row.get("code_version") not in (version, ""):
-            raise UserError(
-                f"worker {row.get('worker_host')} ran flightdeck-cosim {row.get('code_version')}, "
-                f"this process {version}: its trial {row['trial_id']} is not kept"
-            )
-        ok = row.get("status") == "ok"
-        ran += 1
-        failed += 0 if ok else 1
-        atomic_write(out / "trials" / f"{row['trial_id']}.json", encode_row(row))
-        if ok:
-            done[row["trial_id"]] = row
-        elif progress:
-            stream.write(f"\ntrial {row['trial_id']} ({row['condition']}) failed: {row['error']}\n")
-        bar.update(row.get("condition", ""), ok)
-
+    keep = _Keeper(out, done, Progress(len(mine), skipped, stream, progress), progress, stream)
     t_start = time.perf_counter()
-    if progress and executor.dashboard:
-        stream.write(f"{executor.label}: dashboard {executor.dashboard}\n")
-    items = [(exp, t, trial_fn) for t in todo]
-    with contextlib.closing(executor.map_unordered(_worker, items, _lost)) as results:
-        for row in results:
-            keep(row)
+    _run_todo(executor, exp, todo, trial_fn, keep, stream if progress else None)
     trials_wall_s = time.perf_counter() - t_start
     rows = [
         done[t.trial_id]
@@ -320,7 +290,63 @@ def run_experiment(
         exp, out, rows, run_experiment, ablations, sensitivity, sensitivity_repetitions, **kw
     )
     report_path, fig = write_report(exp, out, rows, total=len(trials), extra=extra)
-    return ExperimentRun(out, rows, ran, skipped, failed, report_path, fig, trials_wall_s)
+    return ExperimentRun(out, rows, keep.ran, skipped, keep.failed, report_path, fig, trials_wall_s)
+
+
+class _Keeper:
+    """Writes each finished row as it arrives, once, and counts; refuses rows of other code."""
+
+    def __init__(
+        self,
+        out: Path,
+        done: dict[str, dict[str, Any]],
+        bar: Progress,
+        progress: bool,
+        stream: Any,
+    ) -> None:
+        self.out, self.done, self.bar = out, done, bar
+        self.progress, self.stream = progress, stream
+        self.version = version_tag()
+        self.written: set[str] = set()
+        self.ran = self.failed = 0
+
+    def __call__(self, row: dict[str, Any]) -> None:
+        if row["trial_id"] in self.written:
+            return  # never written twice, whatever an executor delivered
+        self.written.add(row["trial_id"])
+        if row.get("code_version") not in (self.version, ""):
+            raise UserError(
+                f"worker {row.get('worker_host')} ran flightdeck-cosim {row.get('code_version')}, "
+                f"this process {self.version}: its trial {row['trial_id']} is not kept"
+            )
+        ok = row.get("status") == "ok"
+        self.ran += 1
+        self.failed += 0 if ok else 1
+        atomic_write(self.out / "trials" / f"{row['trial_id']}.json", encode_row(row))
+        if ok:
+            self.done[row["trial_id"]] = row
+        elif self.progress:
+            self.stream.write(
+                f"\ntrial {row['trial_id']} ({row['condition']}) failed: {row['error']}\n"
+            )
+        self.bar.update(row.get("condition", ""), ok)
+
+
+def _run_todo(
+    executor: Executor,
+    exp: Experiment,
+    todo: list[Trial],
+    trial_fn: Callable[[Experiment, Trial], dict[str, Any]],
+    keep: _Keeper,
+    stream: Any,
+) -> None:
+    """The trials on the executor, each row kept as it arrives (Ctrl-C keeps what finished)."""
+    if stream is not None and executor.dashboard:
+        stream.write(f"{executor.label}: dashboard {executor.dashboard}\n")
+    items = [(exp, t, trial_fn) for t in todo]
+    with contextlib.closing(executor.map_unordered(_worker, items, _lost)) as results:
+        for row in results:
+            keep(row)
 
 
 def _counterbalanced(trials: list[Trial], participant_index: int) -> list[Trial]:

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import uuid
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Generator, Sequence
 from typing import Any, Protocol, TypeVar
 
 T = TypeVar("T")
@@ -40,7 +40,7 @@ class Executor(Protocol):
 
     def map_unordered(
         self, fn: Callable[[Any], Any], items: Sequence[Any], on_error: ErrorFn | None = None
-    ) -> Iterator[Any]: ...
+    ) -> Generator[Any, None, None]: ...
 
     def close(self) -> None: ...
 
@@ -53,7 +53,7 @@ class SerialExecutor:
 
     def map_unordered(
         self, fn: Callable[[Any], Any], items: Sequence[Any], on_error: ErrorFn | None = None
-    ) -> Iterator[Any]:
+    ) -> Generator[Any, None, None]:
         for item in items:
             yield fn(item)
 
@@ -72,7 +72,7 @@ class PoolExecutor:
 
     def map_unordered(
         self, fn: Callable[[Any], Any], items: Sequence[Any], on_error: ErrorFn | None = None
-    ) -> Iterator[Any]:
+    ) -> Generator[Any, None, None]:
         if self.processes == 1 or len(items) <= 1:
             yield from SerialExecutor().map_unordered(fn, items)
             return
@@ -109,7 +109,7 @@ class DaskExecutor:
 
     def map_unordered(
         self, fn: Callable[[Any], Any], items: Sequence[Any], on_error: ErrorFn | None = None
-    ) -> Iterator[Any]:
+    ) -> Generator[Any, None, None]:
         from distributed import as_completed  # the optional extra, imported only when used
 
         batches = [list(items[i : i + self.batch]) for i in range(0, len(items), self.batch)]
