@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from cosim.contracts.errors import UserError
 
@@ -40,6 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--max-trials", type=int, default=None, help="run at most this many new trials, then stop"
     )
+    _scaleout_options(p)
     p.add_argument(
         "--human",
         choices=("web", "device"),
@@ -80,10 +82,41 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def _scaleout_options(p: argparse.ArgumentParser) -> None:
+    """--cluster, --cluster-config, --shard, --merge (docs/experiments.md, on a cluster)."""
+    p.add_argument(
+        "--cluster",
+        default=None,
+        metavar="SPEC",
+        help="run the trials on Dask: local:N, tcp://HOST:PORT (a scheduler), or slurm|pbs|sge "
+        "with --cluster-config (needs flightdeck-cosim[cluster]; docs/experiments.md)",
+    )
+    p.add_argument(
+        "--cluster-config",
+        default=None,
+        metavar="FILE",
+        help="TOML job template for --cluster slurm|pbs|sge (jobs, batch, [job])",
+    )
+    p.add_argument(
+        "--shard",
+        default=None,
+        metavar="I/N",
+        help="run only every N-th trial, starting at the I-th (N machines without a scheduler)",
+    )
+    p.add_argument(
+        "--merge",
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="first copy the finished trials of another run directory (another shard); repeatable",
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     # imported when the command runs, not when `cosim` builds its parser (JSBSim, numba)
     from cosim.experiments.definition import builtin_experiments, load_experiment
     from cosim.experiments.runner import run_experiment, run_human_experiment
+    from cosim.scaleout.cluster import make_executor, parse_shard
 
     if args.list:
         for name in builtin_experiments():
@@ -96,6 +129,11 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--jobs {args.jobs}: must be >= 1")
     if args.max_trials is not None and args.max_trials < 0:
         raise UserError(f"--max-trials {args.max_trials}: must be >= 0")
+    shard = parse_shard(args.shard)
+    if args.human and (args.cluster or shard or args.merge):
+        raise UserError("--human runs one trial at a time here: no --cluster, --shard or --merge")
+    if args.cluster_config and not args.cluster:
+        raise UserError("--cluster-config: give --cluster slurm|pbs|sge with it")
     if args.sensitivity_repetitions < 1:
         raise UserError(f"--sensitivity-repetitions {args.sensitivity_repetitions}: must be >= 1")
     if args.participant_index is not None and args.participant_index < 0:
@@ -109,20 +147,29 @@ def run(args: argparse.Namespace) -> int:
             tlx=args.tlx, **kw,
         )  # fmt: skip
     else:
-        result = run_experiment(
-            exp,
-            args.out,
-            jobs=args.jobs,
-            progress=not args.quiet,
-            fresh=args.fresh,
-            max_trials=args.max_trials,
-            ablations=args.ablations,
-            sensitivity=args.sensitivity,
-            sensitivity_repetitions=args.sensitivity_repetitions,
-        )
-    total = len(exp.trials())
+        # the executor first: an unreachable scheduler or a bad template writes nothing
+        executor = make_executor(args.cluster, args.jobs, args.cluster_config)
+        try:
+            result = run_experiment(
+                exp,
+                args.out,
+                jobs=args.jobs,
+                progress=not args.quiet,
+                fresh=args.fresh,
+                max_trials=args.max_trials,
+                ablations=args.ablations,
+                sensitivity=args.sensitivity,
+                sensitivity_repetitions=args.sensitivity_repetitions,
+                executor=executor,
+                shard=shard,
+                merge=[Path(m) for m in args.merge],
+            )
+        finally:
+            executor.close()
+    total = len(shard.take(exp.trials())) if shard else len(exp.trials())
     print(
-        f"experiment {exp.name}: {len(result.rows)} of {total} trials done "
+        f"experiment {exp.name}{f' shard {shard}' if shard else ''}: "
+        f"{len(result.rows)} of {total} trials done "
         f"({result.ran} run now, {result.skipped} kept from before, {result.failed} failed)",
         file=sys.stderr,
     )

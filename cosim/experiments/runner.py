@@ -19,11 +19,12 @@ factor's effect sizes), `report.md`, `report.html`, `<name>.png` and `plots/<met
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import json
-import multiprocessing as mp
 import os
+import shutil
 import sys
 import time
 from collections.abc import Callable
@@ -40,6 +41,8 @@ from cosim.experiments.report import write_report
 from cosim.experiments.results import atomic_write, decode_row, encode_row, write_results
 from cosim.experiments.sessions import participant_order
 from cosim.experiments.trials import check_scenarios, run_human_trial
+from cosim.scaleout.cluster import Shard, version_tag, worker_identity
+from cosim.scaleout.executor import Executor, PoolExecutor
 
 # --- the runner ----------------------------------------------------------------------------
 
@@ -144,24 +147,80 @@ def _check_marker(exp: Experiment, marker: Path, out_dir: Path, fingerprint: dic
     check_resume(old["fingerprint"], fingerprint, str(out_dir), fail)
 
 
+def _error_row(trial: Trial, exc: BaseException) -> dict[str, Any]:
+    return {
+        "trial_id": trial.trial_id,
+        "order": trial.order,
+        "condition": trial.label,
+        "condition_index": trial.condition_index,
+        "rep": trial.rep,
+        "seed": trial.seed,
+        **{k: v for k, v in trial.condition.items()},
+        "status": "error",
+        "error": f"{type(exc).__name__}: {exc}",
+    }
+
+
 def _worker(args: tuple[Experiment, Trial, Callable[..., dict[str, Any]]]) -> dict[str, Any]:
+    """One trial on whatever worker runs it; the row names that worker and its code version."""
     exp, trial, fn = args
     try:
-        return fn(exp, trial)
+        row = fn(exp, trial)
     except KeyboardInterrupt:
         raise
     except Exception as exc:  # a failed trial is a row, not the end of the experiment
-        return {
-            "trial_id": trial.trial_id,
-            "order": trial.order,
-            "condition": trial.label,
-            "condition_index": trial.condition_index,
-            "rep": trial.rep,
-            "seed": trial.seed,
-            **{k: v for k, v in trial.condition.items()},
-            "status": "error",
-            "error": f"{type(exc).__name__}: {exc}",
-        }
+        row = _error_row(trial, exc)
+    return {**row, **worker_identity()}
+
+
+def _lost(
+    args: tuple[Experiment, Trial, Callable[..., dict[str, Any]]], exc: BaseException
+) -> dict[str, Any]:
+    """A trial whose worker died more often than the cluster retries it: a failed row."""
+    return {**_error_row(args[1], exc), "worker_host": "", "code_version": ""}
+
+
+def _fingerprint_of(run_dir: Path) -> Any:
+    try:
+        return json.loads((run_dir / "experiment.json").read_text("utf-8")).get("fingerprint")
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+def merge_runs(exp: Experiment, out: Path, sources: list[Path]) -> int:
+    """Copy the finished trials of other run directories of the same definition into `out`.
+
+    For shards run on several machines: each source must hold trials of this very definition
+    (its `experiment.json` digest); a trial already in `out` is kept, never written twice.
+    """
+    copied = 0
+    for src in sources:
+        marker = src / "experiment.json"
+        try:
+            digest = json.loads(marker.read_text("utf-8")).get("digest")
+        except (OSError, json.JSONDecodeError):
+            raise UserError(
+                f"--merge {src}: not a run directory (no readable experiment.json)"
+            ) from None
+        if digest != exp.digest():
+            raise UserError(f"--merge {src}: its trials are of another experiment definition")
+        if _fingerprint_of(src) != _fingerprint_of(out):
+            raise UserError(
+                f"--merge {src}: its trials were made with other code, scenarios or pilot "
+                "parameters (experiment.json fingerprint)"
+            )
+        for f in sorted((src / "trials").glob("*.json")):
+            dest = out / "trials" / f.name
+            if dest.exists():
+                continue
+            try:
+                row = decode_row(f.read_text("utf-8"))
+            except (OSError, json.JSONDecodeError):
+                continue  # a file cut short: that trial runs again
+            if row.get("status") == "ok":
+                shutil.copyfile(f, dest)
+                copied += 1
+    return copied
 
 
 def run_experiment(
@@ -177,10 +236,16 @@ def run_experiment(
     sensitivity: bool = False,
     sensitivity_repetitions: int | None = 2,
     participant_index: int | None = None,
+    executor: Executor | None = None,
+    shard: Shard | None = None,
+    merge: list[Path] | tuple[Path, ...] = (),
 ) -> ExperimentRun:
     """Run every trial not yet in `out_dir`, then write results, summary, report and plots.
 
-    `jobs` worker processes (default: the machine's cores); `max_trials` stops after that many
+    The trials run on `executor` (default: a local pool of `jobs` processes, the machine's
+    cores); `shard` keeps only this machine's part of the trials; `merge` first copies the
+    finished trials of other run directories (other shards); rows are written here, as they
+    arrive, whatever runs them. `max_trials` stops after that many
     new trials (for a partial run; the rest run on the next call). `ablations` and
     `sensitivity` run the built-in ablations and the sweep over the pilot's assumed figures
     into subdirectories and add them to the report. `participant_index`: the trials in that
@@ -189,37 +254,28 @@ def run_experiment(
     out = Path(out_dir) if out_dir is not None else Path("experiments") / exp.name
     check_scenarios(exp)
     done = _prepare_dir(exp, out, fresh)
+    if merge:
+        merge_runs(exp, out, [Path(m) for m in merge])
+        done = _prepare_dir(exp, out, False)
     if exp.record_trials and trial_fn is run_trial:
         (out / "recordings").mkdir(exist_ok=True)
         trial_fn = functools.partial(run_trial, record_dir=str(out / "recordings"))
     trials = exp.trials()
     if participant_index is not None:
         trials = _counterbalanced(trials, participant_index)
-    todo = [t for t in trials if t.trial_id not in done]
+    mine = shard.take(trials) if shard is not None else trials
+    todo = [t for t in mine if t.trial_id not in done]
     if max_trials is not None:
         todo = todo[:max_trials]
-    jobs = max(1, int(jobs or os.cpu_count() or 1))
-    skipped = len(trials) - len([t for t in trials if t.trial_id not in done])
-    bar = Progress(len(trials), skipped, stream, progress)
-    ran = failed = 0
+    own_executor = executor is None
+    executor = executor or PoolExecutor(max(1, int(jobs or os.cpu_count() or 1)))
+    skipped = len(mine) - len([t for t in mine if t.trial_id not in done])
     stream = stream or sys.stderr
     if progress and done:
         stream.write(f"resuming: {len(done)} of {len(trials)} trials already done in {out}\n")
-
-    def keep(row: dict[str, Any]) -> None:
-        nonlocal ran, failed
-        ok = row.get("status") == "ok"
-        ran += 1
-        failed += 0 if ok else 1
-        atomic_write(out / "trials" / f"{row['trial_id']}.json", encode_row(row))
-        if ok:
-            done[row["trial_id"]] = row
-        elif progress:
-            stream.write(f"\ntrial {row['trial_id']} ({row['condition']}) failed: {row['error']}\n")
-        bar.update(row.get("condition", ""), ok)
-
+    keep = _Keeper(out, done, Progress(len(mine), skipped, stream, progress), progress, stream)
     t_start = time.perf_counter()
-    _run_todo(exp, todo, trial_fn, jobs, keep)
+    _run_todo(executor, exp, todo, trial_fn, keep, stream if progress else None)
     trials_wall_s = time.perf_counter() - t_start
     rows = [
         done[t.trial_id]
@@ -228,38 +284,69 @@ def run_experiment(
     ]
     write_results(out / "results.csv", rows)
     kw = {"jobs": jobs, "progress": progress, "stream": stream}
+    if not own_executor:
+        kw["executor"] = executor  # the studies' trials run where the main ones did
     extra = studies.run_studies(
         exp, out, rows, run_experiment, ablations, sensitivity, sensitivity_repetitions, **kw
     )
     report_path, fig = write_report(exp, out, rows, total=len(trials), extra=extra)
-    return ExperimentRun(out, rows, ran, skipped, failed, report_path, fig, trials_wall_s)
+    return ExperimentRun(out, rows, keep.ran, skipped, keep.failed, report_path, fig, trials_wall_s)
+
+
+class _Keeper:
+    """Writes each finished row as it arrives, once, and counts; refuses rows of other code."""
+
+    def __init__(
+        self,
+        out: Path,
+        done: dict[str, dict[str, Any]],
+        bar: Progress,
+        progress: bool,
+        stream: Any,
+    ) -> None:
+        self.out, self.done, self.bar = out, done, bar
+        self.progress, self.stream = progress, stream
+        self.version = version_tag()
+        self.written: set[str] = set()
+        self.ran = self.failed = 0
+
+    def __call__(self, row: dict[str, Any]) -> None:
+        if row["trial_id"] in self.written:
+            return  # never written twice, whatever an executor delivered
+        self.written.add(row["trial_id"])
+        if row.get("code_version") not in (self.version, ""):
+            raise UserError(
+                f"worker {row.get('worker_host')} ran flightdeck-cosim {row.get('code_version')}, "
+                f"this process {self.version}: its trial {row['trial_id']} is not kept"
+            )
+        ok = row.get("status") == "ok"
+        self.ran += 1
+        self.failed += 0 if ok else 1
+        atomic_write(self.out / "trials" / f"{row['trial_id']}.json", encode_row(row))
+        if ok:
+            self.done[row["trial_id"]] = row
+        elif self.progress:
+            self.stream.write(
+                f"\ntrial {row['trial_id']} ({row['condition']}) failed: {row['error']}\n"
+            )
+        self.bar.update(row.get("condition", ""), ok)
 
 
 def _run_todo(
+    executor: Executor,
     exp: Experiment,
     todo: list[Trial],
     trial_fn: Callable[[Experiment, Trial], dict[str, Any]],
-    jobs: int,
-    keep: Callable[[dict[str, Any]], None],
+    keep: _Keeper,
+    stream: Any,
 ) -> None:
-    """Run the trials in turn (one job) or on a pool of spawned workers, keeping each row."""
-    if jobs == 1 or len(todo) <= 1:
-        for t in todo:
-            keep(_worker((exp, t, trial_fn)))
-        return
-    # spawned workers (a fresh interpreter each: JSBSim and the JIT start clean); on Ctrl-C
-    # the workers are terminated at once and only finished trials are kept
-    ctx = mp.get_context("spawn")
-    pool = ctx.Pool(min(jobs, len(todo)))
-    try:
-        for row in pool.imap_unordered(_worker, [(exp, t, trial_fn) for t in todo]):
+    """The trials on the executor, each row kept as it arrives (Ctrl-C keeps what finished)."""
+    if stream is not None and executor.dashboard:
+        stream.write(f"{executor.label}: dashboard {executor.dashboard}\n")
+    items = [(exp, t, trial_fn) for t in todo]
+    with contextlib.closing(executor.map_unordered(_worker, items, _lost)) as results:
+        for row in results:
             keep(row)
-    except BaseException:
-        pool.terminate()
-        pool.join()
-        raise
-    pool.close()
-    pool.join()
 
 
 def _counterbalanced(trials: list[Trial], participant_index: int) -> list[Trial]:
