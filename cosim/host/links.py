@@ -149,6 +149,10 @@ class LockstepLink(_BusLink):
     with a blocking queue, 100 us with the spinning poll. The host has nothing else to do
     while it waits, and the lever's compute is ~30 us, so the spin costs little CPU.
 
+    `exchange_p50_us` / `exchange_p99_us` (`stats`): the round trip of an answered exchange,
+    timed from just before the request is put on the bus to the reply's arrival, so it can never
+    be shorter than the transport's own round trip (`cosim bench`: `bus_rtt_*`).
+
     `reply_timeout_s`: with the lever's token present but no reply for this long, the lever is
     taken as lost for this step (a hung process is usually dropped sooner, by the link lease);
     before a lever's first answer the limit is `first_reply_timeout_s` (a lever that just
@@ -194,14 +198,14 @@ class LockstepLink(_BusLink):
         if pt is None:
             raise ValueError("LockstepLink.exchange needs the powertrain state")
         req = self._publish_inputs(step, t_s, pt, intent, cues_on)
+        clock = time.perf_counter
+        t0 = clock()  # the round trip starts before the request is sent (its put included)
         self._req.put(req, t_s=t_s)
         if not self.watch.alive():
             with self._lock:
                 self._down("liveliness token absent")
             return None
         poll = self._replies.poll
-        clock = time.perf_counter
-        t0 = clock()
         next_check = t0 + 0.001
         next_resend = t0 + self.resend_s
         spin_end = t0 + self.spin_s
