@@ -183,10 +183,13 @@ def bench_lockstep(n: int) -> dict[str, Any]:
             kill_ms = (time.perf_counter() - t0) * 1e3
         finally:
             stats = _finish(proc)
+            own = link.stats()
             link.close()
     return {
         "lockstep_exchange_p50_us": round(_pct(dts, 50), 1),
         "lockstep_exchange_p99_us": round(_pct(dts, 99), 1),
+        # the link's own timer (LockstepLink.stats: from just before the request's put)
+        "lockstep_link_exchange_p50_us": own.get("exchange_p50_us"),
         "lockstep_exchanges_per_s": round(n / wall, 1),
         "failsafe_kill9_detect_ms": round(kill_ms, 1),
         **({"bus_lever_lockstep_peak_rss_MiB": stats["peak_rss_MiB"]} if stats else {}),
@@ -291,6 +294,22 @@ def bench_realtime(duration_s: float) -> dict[str, Any]:
     return out
 
 
+def rtt_check(figures: dict[str, Any]) -> dict[str, Any]:
+    """The lockstep exchange against the bare transport's round trip of the same run: the ratio
+    and a flag for each round trip the exchange is below. An exchange is a round trip over the
+    same transport plus the lever's compute, so a flag that is True means the exchange timer
+    misses part of the trip (or the two ran under very different load)."""
+    ex = figures.get("lockstep_exchange_p50_us")
+    out: dict[str, Any] = {}
+    for name in ("bus_rtt_p50_us", "bus_rtt_back_to_back_p50_us"):
+        rtt = figures.get(name)
+        if isinstance(ex, (int, float)) and isinstance(rtt, (int, float)) and rtt > 0:
+            base = name.removesuffix("_p50_us")
+            out[f"lockstep_exchange_over_{base}"] = round(ex / rtt, 3)
+            out[f"lockstep_exchange_below_{base}"] = bool(ex < rtt)
+    return out
+
+
 def bench(quick: bool) -> dict[str, Any]:
     figures: dict[str, Any] = {}
     figures.update(bench_rtt(500 if quick else 3000))
@@ -298,6 +317,7 @@ def bench(quick: bool) -> dict[str, Any]:
     figures["bus_rtt_back_to_back_p50_us"] = b2b["bus_rtt_p50_us"]
     figures["bus_rtt_back_to_back_p99_us"] = b2b["bus_rtt_p99_us"]
     figures.update(bench_lockstep(300 if quick else 2000))
+    figures.update(rtt_check(figures))  # beside the round trips above, measured in this run
     figures.update(bench_sigstop())
     figures.update(bench_realtime(2.0 if quick else 10.0))
     figures["bus_host_peak_rss_MiB"] = peak_rss_MiB()
