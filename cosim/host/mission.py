@@ -77,6 +77,12 @@ class _Stats:
         self.steps = 0
 
 
+def scene_content(scene: HapticScene) -> tuple:
+    """What a scene renders and says, without its seq and time: the lever in real time stamps
+    every scene it sends anew, so the recording compares this (in every mode)."""
+    return (scene.friction, scene.bumps, scene.graininess, scene.return_force, scene.cues)
+
+
 def run_mission(
     scenario: Scenario | str | os.PathLike | None = None,
     mode: str = "in-process",
@@ -512,7 +518,7 @@ class _Host:
         step = 0
         jsb_due = 0
         ac_due = 0
-        last_scene_seq = -1
+        last_scene: tuple | None = None
         err2_sum = 0.0
         err_n = 0
         soc_min = st.soc_min
@@ -617,9 +623,11 @@ class _Host:
                     rec.write(keys.powertrain, t, pt_state)
                     if intent is not None:
                         rec.write(keys.intent, intent.t_s, intent)
-                    if scene is not None and scene.seq != last_scene_seq:
-                        rec.write(keys.scene, scene.t_s, scene)  # scenes as they change
-                        last_scene_seq = scene.seq
+                    if scene is not None:
+                        content = scene_content(scene)
+                        if content != last_scene:  # scenes as their content changes
+                            rec.write(keys.scene, scene.t_s, scene)
+                            last_scene = content
                     if lever_state is not None:
                         rec.write(keys.state, lever_state.t_s, lever_state)
                     rec.maybe_flush()

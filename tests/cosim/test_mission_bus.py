@@ -58,6 +58,38 @@ def test_realtime_short_mission_at_a_speed_factor_completes():
         assert s["time_in_flow_case_s"][case] > 0
 
 
+def test_realtime_recording_keeps_a_scene_only_when_its_content_changes(tmp_path):
+    """The lever stamps every scene it sends with a new seq; the recording compares content."""
+    import msgspec
+
+    seen = []
+
+    def observer(step, t_s, aircraft, powertrain, scene, lever):
+        if scene is not None:
+            seen.append(scene)
+
+    rec = tmp_path / "rt.mcap"
+    run_mission(
+        "short",
+        mode="realtime",
+        speed=10.0,
+        max_time_s=40.0,
+        run_id="e-rt-scenes",
+        record=rec,
+        observer=observer,
+    )
+
+    def content(scene):  # independent of the host's own rule: the scene with seq and time zeroed
+        return msgspec.structs.replace(scene, seq=0, t_s=0.0)
+
+    changes = [s for i, s in enumerate(seen) if i == 0 or content(s) != content(seen[i - 1])]
+    recorded = [m for k, _, m in read_recording(rec) if k.endswith("/lever/scene")]
+    assert len(changes) >= 2, "the run should meet more than one scene"
+    assert [content(m) for m in recorded] == [content(s) for s in changes]
+    # the ablation: a rule on seq would have recorded every stamped scene, far more
+    assert len({s.seq for s in seen}) > 2 * len(changes)
+
+
 def test_run_control_and_virtual_lever_from_the_bus():
     """What the web view sends (cmd/fail, cmd/cues, a web LeverIntent) reaches the host."""
     import threading
