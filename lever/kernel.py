@@ -27,6 +27,7 @@ from __future__ import annotations
 import hashlib
 import math
 import os
+import time
 from collections import namedtuple
 from typing import Any
 
@@ -624,3 +625,21 @@ def _build_run_ticks(inlined_key: int):
 
 
 run_ticks = _build_run_ticks(int(_inlined_sources_sha256()[:15], 16))
+
+
+def load() -> float:
+    """Load (or, the first time after an edit, compile) `run_ticks` now, with the argument types
+    every caller uses, instead of at its first call; returns the seconds it took (0 when it is
+    already loaded). A benchmark calls this before its timing, and `compiled_versions()` after
+    it to show that nothing was loaded or compiled inside."""
+    if compiled_versions():
+        return 0.0
+    t0 = time.perf_counter()
+    s, p, rng = new_arrays(0)
+    run_ticks(s, p, rng, 0, 0.0, 0.0, EMPTY_TRACE)  # zero ticks: only the dispatch
+    return time.perf_counter() - t0
+
+
+def compiled_versions() -> int:
+    """How many compiled versions of `run_ticks` this process holds (1 once loaded)."""
+    return len(run_ticks.overloads)

@@ -118,3 +118,15 @@ def test_cache_follows_the_inlined_modules_without_deleting_files(tmp_path):
     edited, files3 = probe()
     assert edited == "0 1"  # the digest changed the key: compiled afresh
     assert files3 >= files1  # nothing deleted
+
+
+def test_load_compiles_the_one_version_every_caller_uses():
+    """lever.kernel.load() (a benchmark calls it before timing) gives the very version that
+    SimLever.advance dispatches to, with and without a trace: nothing more is loaded later."""
+    K.load()
+    assert K.compiled_versions() == 1
+    assert K.load() == 0.0  # already loaded
+    lev = SimLever(position0_m=0.03)
+    lev.advance(100, 0.05)
+    lev.advance(10, 0.06, np.zeros((10, K.TRACE_COLS)))
+    assert K.compiled_versions() == 1
