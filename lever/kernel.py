@@ -636,6 +636,7 @@ def load() -> float:
         return 0.0
     t0 = time.perf_counter()
     s, p, rng = new_arrays(0)
+    p[:] = 1.0  # no zero masses: the set-up before the tick loop divides by them
     run_ticks(s, p, rng, 0, 0.0, 0.0, EMPTY_TRACE)  # zero ticks: only the dispatch
     return time.perf_counter() - t0
 

@@ -120,13 +120,24 @@ def test_cache_follows_the_inlined_modules_without_deleting_files(tmp_path):
     assert files3 >= files1  # nothing deleted
 
 
+_LOAD_PROBE = """
+import numpy as np
+from lever import kernel as K
+from lever.device import SimLever
+assert K.compiled_versions() == 0
+K.load()
+assert K.compiled_versions() == 1 and K.load() == 0.0
+lev = SimLever(position0_m=0.03)
+lev.advance(100, 0.05)
+lev.advance(10, 0.06, np.zeros((10, K.TRACE_COLS)))
+print(K.compiled_versions())
+"""
+
+
 def test_load_compiles_the_one_version_every_caller_uses():
-    """lever.kernel.load() (a benchmark calls it before timing) gives the very version that
-    SimLever.advance dispatches to, with and without a trace: nothing more is loaded later."""
-    K.load()
-    assert K.compiled_versions() == 1
-    assert K.load() == 0.0  # already loaded
-    lev = SimLever(position0_m=0.03)
-    lev.advance(100, 0.05)
-    lev.advance(10, 0.06, np.zeros((10, K.TRACE_COLS)))
-    assert K.compiled_versions() == 1
+    """lever.kernel.load() (a benchmark calls it before timing), first thing in a fresh process,
+    gives the very version SimLever.advance dispatches to, with and without a trace."""
+    out = subprocess.run(
+        [sys.executable, "-c", _LOAD_PROBE], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out == ["1"]
