@@ -297,8 +297,12 @@ def bench_realtime(duration_s: float) -> dict[str, Any]:
 def rtt_check(figures: dict[str, Any]) -> dict[str, Any]:
     """The lockstep exchange against the bare transport's round trip of the same run: the ratio
     and a flag for each round trip the exchange is below. An exchange is a round trip over the
-    same transport plus the lever's compute, so a flag that is True means the exchange timer
-    misses part of the trip (or the two ran under very different load)."""
+    same transport plus the lever's compute, so a flag that is True against the back-to-back
+    round trip (the same traffic pattern: one right after the other) means the exchange timer
+    misses part of the trip, or the two ran under very different load. The paced round trip
+    (`bus_rtt_p50_us`, one a millisecond) also pays for waking both sleeping processes, which
+    back-to-back exchanges do not: below it is possible without a timer fault (measured here
+    under load: exchange 256.6 us, paced 280.9 us, back to back 134.0 us)."""
     ex = figures.get("lockstep_exchange_p50_us")
     out: dict[str, Any] = {}
     for name in ("bus_rtt_p50_us", "bus_rtt_back_to_back_p50_us"):
