@@ -15,7 +15,8 @@
 - `lever_kernel_faded_steps_per_s`: the old figure's set-up, one long advance of a lever given
   its scene once with the watchdog on, so the scene fades to neutral after 75 ms and almost
   the whole run renders nothing (`lever_kernel_faded_level_max_N` at the end: 0). The two
-  kernel figures are timed alternately, twice each, and the best of each is reported.
+  kernel figures are timed alternately, three times each: the best of each is reported, and
+  `lever_kernel_active_over_faded` is the median of the three rounds' ratios.
 """
 
 from __future__ import annotations
@@ -131,7 +132,7 @@ def bench(quick: bool) -> dict[str, float | int | str | bool]:
 
     n = 2_000_000 if quick else 10_000_000
     active, faded = [], []
-    for _ in range(2):  # alternated, so that both see the same load
+    for _ in range(3):  # alternated, so that both see the same load
         rate, faded_lev = _time_faded(n)
         faded.append(rate)
         rate, active_lev = _time_active(n)
@@ -146,7 +147,10 @@ def bench(quick: bool) -> dict[str, float | int | str | bool]:
         "lever_steps_per_s": int(chunks * 100 / dt),
         "lever_kernel_steps_per_s": int(max(active)),
         "lever_kernel_faded_steps_per_s": int(max(faded)),
-        "lever_kernel_active_over_faded": round(max(active) / max(faded), 3),
+        # the median of each round's pair (a faded run, then an active one, back to back)
+        "lever_kernel_active_over_faded": round(
+            float(np.median([a / f for a, f in zip(active, faded, strict=True)])), 3
+        ),
         # at the end of the timed runs: every level of the active scene still on, all faded off
         "lever_kernel_active_level_min_N": round(min(_levels_N(active_lev)), 3),
         "lever_kernel_faded_level_max_N": round(max(_levels_N(faded_lev)), 3),
