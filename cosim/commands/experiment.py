@@ -21,8 +21,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run a workload experiment (built-in name or TOML file) and write its report",
         description=(
             "Run a workload experiment: its conditions x repetitions as in-process missions "
-            "with the workload pilot, then results (one row per trial), a report with means, "
-            "95 % confidence intervals and effect sizes, and PNG plots. Resumable."
+            "with the workload pilot, then results (one row per trial and per cue episode), a "
+            "report with the time to notice each cue (from the pilot's percepts), means with "
+            "bootstrap intervals, design-aware comparisons, and PNG plots. Resumable."
         ),
     )
     p.add_argument(
@@ -51,6 +52,31 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="tcp/127.0.0.1:7447",
         help="--human device: the endpoint the lever controller connects to",
     )
+    p.add_argument(
+        "--ablations",
+        action="store_true",
+        help="also run the built-in ablations (blind pilot, touch off, uninformative lever)",
+    )
+    p.add_argument(
+        "--sensitivity",
+        action="store_true",
+        help="also sweep the pilot's assumed figures (glance interval, wall threshold, load)",
+    )
+    p.add_argument(
+        "--sensitivity-repetitions",
+        type=int,
+        default=2,
+        help="repetitions a condition for each sweep point (default 2)",
+    )
+    p.add_argument("--participant", default=None, help="--human: the participant's id")
+    p.add_argument(
+        "--participant-index",
+        type=int,
+        default=None,
+        help="--human: the participant's number (0, 1, ...): their row of the balanced Latin "
+        "square orders the conditions",
+    )
+    p.add_argument("--tlx", action="store_true", help="--human: ask the NASA-TLX after every trial")
     p.set_defaults(func=run)
 
 
@@ -70,12 +96,18 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--jobs {args.jobs}: must be >= 1")
     if args.max_trials is not None and args.max_trials < 0:
         raise UserError(f"--max-trials {args.max_trials}: must be >= 0")
+    if args.sensitivity_repetitions < 1:
+        raise UserError(f"--sensitivity-repetitions {args.sensitivity_repetitions}: must be >= 1")
+    if args.participant_index is not None and args.participant_index < 0:
+        raise UserError(f"--participant-index {args.participant_index}: must be >= 0")
     exp = load_experiment(args.experiment)
     if args.human:
         kw = {"listen": args.listen} if args.human == "device" else {}
         result = run_human_experiment(
-            exp, args.out, source=args.human, run_id=args.run_id, fresh=args.fresh, **kw
-        )
+            exp, args.out, source=args.human, run_id=args.run_id, fresh=args.fresh,
+            participant=args.participant, participant_index=args.participant_index,
+            tlx=args.tlx, **kw,
+        )  # fmt: skip
     else:
         result = run_experiment(
             exp,
@@ -84,6 +116,9 @@ def run(args: argparse.Namespace) -> int:
             progress=not args.quiet,
             fresh=args.fresh,
             max_trials=args.max_trials,
+            ablations=args.ablations,
+            sensitivity=args.sensitivity,
+            sensitivity_repetitions=args.sensitivity_repetitions,
         )
     total = len(exp.trials())
     print(
