@@ -135,6 +135,7 @@ print(K.compiled_versions())
 """
 
 
+@pytest.mark.process
 def test_load_compiles_the_one_version_every_caller_uses():
     """lever.kernel.load() (a benchmark calls it before timing), first thing in a fresh process,
     gives the very version SimLever.advance dispatches to, with and without a trace."""
