@@ -12,6 +12,7 @@ timeline slider, play/pause and a speed. The server binds 127.0.0.1 unless told 
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import threading
@@ -24,7 +25,7 @@ import numpy as np
 import viser
 
 from lever.mapping import PowerLeverMap
-from web import panels, scene
+from web import instruments, panels, plots, scene
 from web.view import Snapshot, View
 
 log = logging.getLogger("web.app")
@@ -108,7 +109,11 @@ class WebApp:
         self._keys: dict[str, Any] = {}
         self.server = viser.ViserServer(host=host, port=port, label=title, verbose=False)
         self.server.gui.configure_theme(
-            control_width="large", show_share_button=False, brand_color=(40, 90, 170)
+            # medium (not large) controls and a 300 px plot panel: at 1280 x 800 the 3D view
+            # keeps at least half the width
+            control_width="medium",
+            show_share_button=False,
+            brand_color=(40, 90, 170),
         )
         self.server.scene.set_up_direction("+z")
         self._build_scene(airfield)
@@ -202,6 +207,9 @@ class WebApp:
             self._build_replay_gui()  # the timeline first: it is what a replay is for
         elif self.controls is not None:
             self._build_controls()
+        with gui.add_folder("Instruments"):
+            self.h_adi = gui.add_html("")
+            self.h_strip = gui.add_html("")
         with gui.add_folder("Flight"):
             self.h_status = gui.add_html(panels.status_html(self.view.snapshot()))
         with gui.add_folder("Power flow"):
@@ -209,15 +217,19 @@ class WebApp:
             self.h_energy = gui.add_html("")
         with gui.add_folder("Cues, lever, failures"):
             self.h_cues = gui.add_html("")
+        with gui.add_folder("Mission summary", expand_by_default=True):
+            self.h_summary = gui.add_html(panels.summary_html(self.view.snapshot()))
         # plots and bus health in a second panel, docked left
         self.side = gui.add_panel()
         with self.side.add_tab("Plots"):
             self._build_plots()
+        with self.side.add_tab("Map"):
+            self.h_map = gui.add_html("")
         with self.side.add_tab("Bus health"):
             self.h_bus = gui.add_html("")
             self.h_events = gui.add_html("")
         self.side.dock_left()
-        self.side.set_width(340)
+        self.side.set_width(300)
 
     def _build_controls(self) -> None:
         gui, c = self.server.gui, self.controls
@@ -230,6 +242,7 @@ class WebApp:
                 c.command({"Start": "start", "Pause": "pause", "Reset": "reset"}[run.value], "")
 
             speed = gui.add_dropdown("Speed factor", SPEEDS, initial_value="1")
+            self.speed_dd = speed
 
             @speed.on_update
             def _(event: Any) -> None:
@@ -237,6 +250,7 @@ class WebApp:
                     c.command("speed", speed.value)
 
             scen = gui.add_dropdown("Scenario", c.scenarios, initial_value=c.scenarios[0])
+            self.scenario_dd = scen
 
             @scen.on_update
             def _(event: Any) -> None:
@@ -314,44 +328,47 @@ class WebApp:
                 rp.speed = float(speed.value)
 
     def _build_plots(self) -> None:
-        gui = self.server.gui
-        x = {"x": {"time": False, "auto": True}}
-
-        def series(*names: tuple[str, str]) -> tuple[dict, ...]:
-            return (
-                {"label": "t (s)"},
-                *({"label": n, "stroke": col, "width": 1.5} for n, col in names),
+        gui, v = self.server.gui, self.view
+        gui.add_html(plots.loader_html())
+        self.plots = [
+            plots.PlotStream(gui, spec)
+            for spec in (
+                plots.PlotSpec(
+                    "power",
+                    "Power (kW)",
+                    (("demanded", "#d33"), ("available", "#28a"), ("delivered", "#2a6")),
+                    v.power.params.capacity,
+                    v.power.params.window_s,
+                    digits=(1, 1, 1),
+                ),
+                plots.PlotSpec(
+                    "soc",
+                    "State of charge (%)",
+                    (("SoC", "#e90"),),
+                    v.soc.params.capacity,
+                    v.soc.params.window_s,
+                    aspect=2.6,
+                    digits=(2,),
+                ),
+                plots.PlotSpec(
+                    "lever",
+                    "Lever position (mm)",
+                    (("position", "#333"), ("intent", "#88c")),
+                    v.lever_track.params.capacity,
+                    v.lever_track.params.window_s,
+                    aspect=2.6,
+                    digits=(1, 1),
+                ),
+                plots.PlotSpec(
+                    "force",
+                    "Force (N)",
+                    (("reference", "#28a"), ("measured", "#d33"), ("error", "#999")),
+                    v.force.params.capacity,
+                    v.force.params.window_s,
+                    digits=(1, 1, 1),
+                ),
             )
-
-        empty = np.zeros(0)
-        self.p_power = gui.add_uplot(
-            (empty, empty, empty, empty),
-            series(("demanded kW", "#d33"), ("available kW", "#28a"), ("delivered kW", "#2a6")),
-            title="Power (kW)",
-            scales=x,
-            aspect=2.0,
-        )
-        self.p_soc = gui.add_uplot(
-            (empty, empty),
-            series(("SoC %", "#e90")),
-            title="State of charge (%)",
-            scales=x,
-            aspect=2.4,
-        )
-        self.p_lever = gui.add_uplot(
-            (empty, empty, empty),
-            series(("position mm", "#333"), ("intent mm", "#88c")),
-            title="Lever position (mm)",
-            scales=x,
-            aspect=2.4,
-        )
-        self.p_force = gui.add_uplot(
-            (empty, empty, empty, empty),
-            series(("reference N", "#28a"), ("measured N", "#d33"), ("error N", "#999")),
-            title="Force (N)",
-            scales=x,
-            aspect=2.0,
-        )
+        ]
 
     # ---- per client ----------------------------------------------------------------------------
 
@@ -434,7 +451,9 @@ class WebApp:
 
     def render(self) -> None:
         """Draw one frame from a fresh snapshot (called by the render thread)."""
-        snap = self.view.snapshot()
+        lock = getattr(self.replay, "_lock", None)
+        with lock if lock is not None else contextlib.nullcontext():  # never mid-seek
+            snap = self.view.snapshot()
         self._frame += 1
         now = time.monotonic()
         self.stats.frames += 1
@@ -446,9 +465,16 @@ class WebApp:
             self._html("flow", self.h_flow, panels.power_flow_html(snap))
             self._html("energy", self.h_energy, panels.energy_html(snap))
             self._html("cues", self.h_cues, panels.cues_html(snap))
+            if self._frame % 5 == 0:  # the pictures at 5 Hz: ~2-3 kB each, when they change
+                self._html("adi", self.h_adi, instruments.attitude_svg(snap))
+                self._html("strip", self.h_strip, instruments.lever_strip_svg(snap, self.lever_map))
+            if self._frame % 25 == 0:
+                self._html("map", self.h_map, instruments.map_svg(snap))
             if self._frame % 5 == 0:
                 self._html("bus", self.h_bus, panels.bus_html(snap, self.mode))
                 self._html("events", self.h_events, panels.events_html(snap))
+                self._html("summary", self.h_summary, panels.summary_html(snap))
+                self._show_run_settings(snap)
             self._render_plots(snap)
             if self.mode == "replay":
                 rel = round(self.replay.t_s - self.replay.start_s, 1)
@@ -461,6 +487,24 @@ class WebApp:
         ):
             for client in self.server.get_clients().values():
                 self._follow(client, snap)
+
+    def _show_run_settings(self, snap: Snapshot) -> None:
+        """The dropdowns show the run's real speed and scenario (set from the host's events or
+        the measured rate; a value set here is not a user's choice, so nothing is published)."""
+        dd = getattr(self, "speed_dd", None)
+        if dd is not None and snap.speed is not None and not snap.paused:
+            # the nearest listed factor if within 10 % (a measured rate), else the value itself
+            best = min(SPEEDS, key=lambda v: abs(math.log(float(v) / max(snap.speed, 1e-3))))
+            label = best if abs(float(best) / snap.speed - 1) <= 0.1 else f"{snap.speed:.3g}"
+            if label not in dd.options:
+                dd.options = (*SPEEDS, label)
+            if dd.value != label:
+                dd.value = label
+        sd = getattr(self, "scenario_dd", None)
+        if sd is not None and snap.scenario and sd.value != snap.scenario:
+            if snap.scenario not in sd.options:
+                sd.options = (*sd.options, snap.scenario)
+            sd.value = snap.scenario
 
     def _render_scene(self, snap: Snapshot) -> None:
         ac = snap.aircraft
@@ -551,17 +595,5 @@ class WebApp:
             self._trail_tail = None
 
     def _render_plots(self, snap: Snapshot) -> None:
-        def arr(cols: tuple[list[float], ...]) -> tuple[np.ndarray, ...]:
-            return tuple(np.asarray(c, dtype=np.float64) for c in cols)
-
-        def key(cols: tuple[list[float], ...]) -> tuple[int, float]:
-            return (len(cols[0]), cols[0][-1] if cols[0] else math.nan)
-
-        for name, handle, cols in (
-            ("p_power", self.p_power, snap.power),
-            ("p_lever", self.p_lever, snap.lever_track),
-            ("p_force", self.p_force, snap.force),
-            ("p_soc", self.p_soc, snap.soc),
-        ):
-            if self._changed(name, key(cols)):
-                handle.data = arr(cols)
+        for p in self.plots:
+            p.sync(self.view, snap.tracks[p.spec.name])

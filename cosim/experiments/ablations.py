@@ -50,7 +50,7 @@ class UninformativeCues(CueLogic):
         self._rng = random.Random(seed ^ 0xC0FFEE)
         self.mean_interval_s = mean_interval_s
         self._next_s: float | None = None
-        self._state = ("low", None)
+        self._state: tuple[str, str | None] = ("low", None)
 
     def scene(self, pt: PowertrainState, position_m: float, cues_on: bool = True) -> HapticScene:
         if not cues_on:

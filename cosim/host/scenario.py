@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -18,6 +19,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from aircraft.plan import DEFAULT_PLAN, FlightPlan
 from cosim.contracts.clock import TICK_HZ
 from cosim.contracts.errors import UserError
 
@@ -81,21 +83,15 @@ class Scenario:
         """A copy with fields changed (experiments, tests): e.g. `s.replace(cues_on=False)`."""
         return dataclasses.replace(self, **changes)
 
-    def flight_plan(self) -> Any:
+    def flight_plan(self) -> FlightPlan:
         """The aircraft.plan.FlightPlan of `phases` (the default plan when there are none)."""
-        from aircraft import plan as plan_mod
-
         if not self.phases:
-            return plan_mod.DEFAULT_PLAN
-        return _build_plan(plan_mod, self.phases)
+            return DEFAULT_PLAN
+        return _build_plan(self.phases)
 
 
-def _build_plan(plan_mod: Any, phases: tuple[dict[str, Any], ...]) -> Any:
-    fp = plan_mod.FlightPlan
-    for name in ("from_dicts", "from_tables", "from_toml"):
-        if hasattr(fp, name):
-            return getattr(fp, name)([dict(p) for p in phases])
-    return fp([dict(p) for p in phases])
+def _build_plan(phases: tuple[dict[str, Any], ...]) -> FlightPlan:
+    return FlightPlan.from_dicts([dict(p) for p in phases])
 
 
 # --- the schema ----------------------------------------------------------------------------
@@ -306,7 +302,7 @@ def builtin_names() -> list[str]:
     )
 
 
-def load_scenario(path: str | Path | None = None) -> Scenario:
+def load_scenario(path: str | os.PathLike[str] | None = None) -> Scenario:
     """Read and check a scenario: None = the built-in default mission, a built-in name, or a file."""
     if path is None:
         path = "default"
@@ -388,11 +384,7 @@ def _check_plan(scenario: Scenario, chk: _Checker) -> None:
     if not scenario.phases:
         return
     try:
-        from aircraft import plan as plan_mod
-    except ImportError:  # the aircraft package is not there: the run will say so
-        return
-    try:
-        _build_plan(plan_mod, scenario.phases)
+        _build_plan(scenario.phases)
     except UserError as exc:
         raise _plan_error(chk, scenario, str(exc)) from None
     except (TypeError, ValueError, KeyError) as exc:
@@ -410,3 +402,37 @@ def _plan_error(chk: _Checker, scenario: Scenario, message: str) -> UserError:
         where = f"{chk.source}:{line}" if line else chk.source
         return UserError(f"scenario {where}: {message}")
     return chk.fail(("phases",), message)
+
+
+class FailureSchedule:
+    """A scenario's failure schedule: injections and repairs at given times (from the run's
+    start) and into a phase (after entering it)."""
+
+    def __init__(self, failures: tuple[FailureEvent, ...]) -> None:
+        self.timed = sorted(((f.t_s, f) for f in failures if f.t_s is not None), key=lambda x: x[0])
+        self.by_phase: dict[str, list[FailureEvent]] = {}
+        for f in failures:
+            if f.phase is not None:
+                self.by_phase.setdefault(f.phase, []).append(f)
+        self.i = 0
+        self.next_t_s = self.timed[0][0] if self.timed else math.inf
+        self.pending: list[tuple[float, FailureEvent]] = []
+
+    def due(self, t_s: float, run_t_s: float) -> list[FailureEvent]:
+        """What is due at `t_s` (host time), `run_t_s` into this run."""
+        out: list[FailureEvent] = []
+        if run_t_s >= self.next_t_s:
+            timed = self.timed
+            while self.i < len(timed) and timed[self.i][0] <= run_t_s:
+                out.append(timed[self.i][1])
+                self.i += 1
+            self.next_t_s = timed[self.i][0] if self.i < len(timed) else math.inf
+        if self.pending:
+            for item in [p for p in self.pending if p[0] <= t_s]:
+                out.append(item[1])
+                self.pending.remove(item)
+        return out
+
+    def phase_entered(self, phase: str, t_s: float) -> None:
+        for f in self.by_phase.get(phase, ()):
+            self.pending.append((t_s + f.after_s, f))
