@@ -53,8 +53,8 @@ CHUNK_TICKS = 100_000
 def _levels_N(lev: SimLever) -> list[float]:
     """The current levels of the patterns its scene sets (friction, each bump, grain, return)."""
     s, p = lev._s, lev._p
-    bumps = [K.S_BUMP + i for i in range(K.MAX_BUMPS) if p[K.P_BUMP_F_T + i] > 0.0]
-    return [float(s[i]) for i in (K.S_FC, *bumps, K.S_GR, K.S_RET)]
+    bumps = [K.S.BUMP + i for i in range(K.MAX_BUMPS) if p[K.P.BUMP_F_T + i] > 0.0]
+    return [float(s[i]) for i in (K.S.FC, *bumps, K.S.GR, K.S.RET)]
 
 
 def _active_lever() -> SimLever:
@@ -91,6 +91,7 @@ def active_evidence(n: int, every: int = 50) -> tuple[dict[str, float], np.ndarr
     lev = _active_lever()
     sc = ACTIVE_SCENE
     g, r = sc.graininess, sc.return_force
+    assert g is not None and r is not None
     ret_w = lev.device.return_onset_width_m
     f_cont = lev.device.force_continuous_N
     trace = np.zeros((CHUNK_TICKS, K.TRACE_COLS))
@@ -98,7 +99,7 @@ def active_evidence(n: int, every: int = 50) -> tuple[dict[str, float], np.ndarr
     total = [0]
 
     def on_chunk(tr: np.ndarray) -> None:
-        for x, f_ref in zip(tr[::every, K.TR_X], tr[::every, K.TR_FREF], strict=True):
+        for x, f_ref in zip(tr[::every, K.TR.X], tr[::every, K.TR.FREF], strict=True):
             fb = sum(bump_force_N(x, b.center_m, b.width_m, b.max_N) for b in sc.bumps)
             fg = graininess_force_N(x, g.max_N, g.width_m, g.start_m, g.end_m)
             fr = return_force_N(x, r.force_N, r.onset_m, ret_w)
