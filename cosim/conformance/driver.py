@@ -32,10 +32,12 @@ from __future__ import annotations
 import math
 import threading
 import time
+from typing import Any
 
 import msgspec
 
 from cosim.bus import Bus
+from cosim.conformance import musts
 from cosim.conformance.rules import (
     CheckParams,
     Report,
@@ -157,18 +159,27 @@ def check_lever(bus: Bus, params: CheckParams | None = None) -> Report:
 
     log = StateLog()
     sub = bus.subscriber(k.state, LeverState, callback=log.on_state)
+    spy = musts.SceneSpy(bus)
     driver = _Driver(bus, p.scene_rate_Hz, 0.5 * info.stroke_m)
     try:
-        _run_scenes(report, p, info, bus, log, driver)
+        _run_scenes(report, p, info, bus, log, driver, watch)
+        musts.check_one_sender(report, spy, bus.cfg.run)
     finally:
         driver.stop()
+        spy.close()
         sub.undeclare()
         watch.undeclare()
     return report
 
 
 def _run_scenes(
-    report: Report, p: CheckParams, info: DeviceInfo, bus: Bus, log: StateLog, driver: _Driver
+    report: Report,
+    p: CheckParams,
+    info: DeviceInfo,
+    bus: Bus,
+    log: StateLog,
+    driver: _Driver,
+    watch: Any,
 ) -> None:
     """The scene rules one after another (the stream's rules are judged over all of it and
     reported first)."""
@@ -179,12 +190,18 @@ def _run_scenes(
     _return_force(scenes, p, info, log, driver, f_test)
     _bump(scenes, p, info, log, driver, f_test)
     _force_limit(scenes, p, info, log, driver)
-    rf = HapticScene(return_force=ReturnForce(force_N=f_test), cues=("check",))
-    _invalid_scenes(scenes, p, info, log, driver, rf)
-    _fade(scenes, p, info, log, driver, rf)
+    # the musts (cosim/conformance/musts.py): a step of the level ramps; the fade from the
+    # force limit; invalid scenes, one fault each; a scene whose sum is not finite; then (last:
+    # a device may crash on it) a scene whose values overflow
+    musts.check_ramp(scenes, p, info, log, driver)
+    musts.check_fade(scenes, p, info, log, driver)
+    musts.check_invalid(scenes, p, info, log, driver, f_test)
+    musts.check_nonfinite(scenes, p, info, log, driver, f_test)
+    t_stream_end = time.monotonic()
+    musts.check_overflow(scenes, p, info, log, driver, watch.alive, f_test)
     st = bus.stats.get(bus.keys.state)  # decode failures, counted by the bus
     judge_decode(report, st.rejected, st.received, st.last_reason)
-    check_stream(report, p, info, log.between(t_start), time.monotonic() - t_start)
+    check_stream(report, p, info, log.between(t_start, t_stream_end), t_stream_end - t_start)
     report.results.extend(scenes.results)
 
 

@@ -1,7 +1,8 @@
 """Battery pack against analytic solutions: coulomb counting under a constant current, the RC
 pair's step response exp(-t/tau), the terminal voltage, the heating of the lumped thermal mass,
 the stored-energy integral, a step across points of the OCV table booking exactly the OCV
-integral, and the limits (voltage window, current, power, SoC window)."""
+integral, the resistance's SoC table and Arrhenius law, and the limits (voltage window, current
+ratings with the peak budget, power, SoC window)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,11 @@ from hypothesis import strategies as st
 from powertrain.battery import Battery, cell_energy_V, cell_ocv_V
 from powertrain.ocv import cell_ocv_V as chen_ocv_V
 from powertrain.params import BatteryParams
+
+
+def flat(**kw) -> BatteryParams:
+    """The default pack with resistances independent of SoC and temperature (analytic checks)."""
+    return BatteryParams(resistance_soc_factor=(1.0, 1.0), resistance_activation_K=0.0, **kw)
 
 
 def run_constant_current(bat: Battery, current_A: float, seconds: float, dt_s: float) -> None:
@@ -43,7 +49,7 @@ def test_charging_soc_rises_at_the_analytic_rate():
 
 @pytest.mark.parametrize("dt_s", [1 / 120, 0.5])
 def test_rc_step_response_follows_exp(dt_s):
-    p = BatteryParams()
+    p = flat()
     bat = Battery(p, 0.6)
     current = 60.0
     r1 = p.cells_series * p.r1_cell_ohm / (p.cells_parallel * p.strings)
@@ -67,7 +73,7 @@ def test_rc_step_response_follows_exp(dt_s):
 
 
 def test_rc_relaxes_after_the_current_stops():
-    p = BatteryParams()
+    p = flat()
     bat = Battery(p, 0.6)
     run_constant_current(bat, 60.0, 100.0, 0.01)
     v1_0 = bat.v1_V
@@ -77,7 +83,7 @@ def test_rc_relaxes_after_the_current_stops():
 
 def test_heating_matches_the_integral_of_joule_losses():
     """No cooling: the temperature rise is the analytic integral of R0 i^2 + v1^2 / R1 over m c."""
-    p = BatteryParams(cooling_W_K=0.0)
+    p = flat(cooling_W_K=0.0)
     bat = Battery(p, 0.9)
     current, seconds, tau = 50.0, 120.0, p.tau1_s
     run_constant_current(bat, current, seconds, 0.005)
@@ -134,9 +140,16 @@ def test_voltage_window_limits_the_current():
 
 def test_current_and_power_limits():
     p = BatteryParams()
+    i_lim = p.i_discharge_cont_cell_A * p.cells_parallel * p.strings
+    # the pack is sized so the power limit binds on a charged pack ...
     bat = Battery(p, 1.0)
     bat.limits(0.01)
-    assert bat.dis_max_W == pytest.approx(p.p_discharge_max_W)  # the power limit binds here
+    assert bat.dis_max_W == pytest.approx(p.p_discharge_max_W)
+    assert bat.power_for_current_W(i_lim) > p.p_discharge_max_W
+    # ... and the M50's continuous rating binds without it, or once the SoC is low
+    bat = Battery(BatteryParams(p_discharge_max_W=1e9), 1.0)
+    bat.limits(0.01)
+    assert bat.dis_max_W == pytest.approx(bat.power_for_current_W(i_lim))
     bat = Battery(p, 0.2)
     bat.limits(0.01)
     i_lim = p.i_discharge_max_cell_A * p.cells_parallel * p.strings
@@ -184,6 +197,55 @@ def test_string_loss_halves_capacity_and_doubles_resistance():
     assert bat.q_As == pytest.approx(p.cell_capacity_Ah * 3600 * p.cells_parallel * (p.strings - 1))
 
 
+def test_resistance_follows_the_soc_table_and_arrhenius():
+    p = BatteryParams()
+    n_ratio = p.cells_series / (p.cells_parallel * p.strings)
+    bat = Battery(p, 0.25)  # between the 0.2 and 0.3 table points
+    bat.limits(0.01)
+    f = 0.5 * (p.resistance_soc_factor[2] + p.resistance_soc_factor[3])
+    assert bat.r0_ohm == pytest.approx(n_ratio * p.r0_cell_ohm * f, rel=1e-12)
+    assert bat.r1_ohm == pytest.approx(n_ratio * p.r1_cell_ohm * f, rel=1e-12)
+    bat = Battery(p, 0.5)
+    bat.temp_K = 313.15
+    bat.limits(0.01)
+    arr = math.exp(p.resistance_activation_K * (1 / 313.15 - 1 / p.resistance_ref_K))
+    assert bat.r0_ohm == pytest.approx(n_ratio * p.r0_cell_ohm * arr, rel=1e-12)
+    assert arr < 0.85  # warmer, less resistance
+
+
+def test_rc_capacitance_is_fixed_so_tau_follows_r1():
+    """Held at a SoC where the factor is 1.337, the RC pair relaxes with tau1 x 1.337."""
+    p = BatteryParams(resistance_activation_K=0.0)
+    bat = Battery(p, 0.05)
+    bat.v1_V = 1.0
+    dt = 0.01
+    steps = 1000
+    for _ in range(steps):
+        bat.limits(dt)
+        bat.step(0.0, dt)
+    tau = p.tau1_s * p.resistance_soc_factor[0]
+    assert bat.v1_V == pytest.approx(math.exp(-steps * dt / tau), rel=1e-9)
+
+
+def test_peak_current_budget():
+    """A peak rating above the continuous one is available for its time, then the continuous."""
+    p = BatteryParams(
+        i_discharge_cont_cell_A=7.28, i_discharge_max_cell_A=15.0, p_discharge_max_W=1e9
+    )
+    n_p = p.cells_parallel * p.strings
+    bat = Battery(p, 0.8)
+    dt = 0.1
+    t = 0.0
+    while True:
+        bat.limits(dt)
+        if bat.power_for_current_W(15.0 * n_p) > bat.dis_max_W * (1 + 1e-9):
+            break
+        bat.step(bat.power_for_current_W(15.0 * n_p), dt)
+        t += dt
+    assert t == pytest.approx(p.discharge_peak_time_s, abs=dt + 1e-9)
+    assert bat.dis_max_W == pytest.approx(bat.power_for_current_W(7.28 * n_p))
+
+
 def _chemical_J(bat: Battery, soc0: float, soc1: float) -> float:
     """The OCV integral between two SoCs, pack level (independent of the step's own figures)."""
     return (cell_energy_V(soc0) - cell_energy_V(soc1)) * bat.q_As * bat.n_s
@@ -197,8 +259,9 @@ N_TABLE = 500  # segments of the OCV table (powertrain/data)
     [
         (0.5, 0.9, 0.05),  # discharging from a table point (the case that broke the old audit)
         (0.5 - 1e-9, -0.9, 0.05),  # charging up across it
-        (0.5 + 0.3 / N_TABLE, 0.95, 1.0),  # across one table point
-        (0.5 - 0.1 / N_TABLE, -0.95, 1.0),
+        # across one table point (1 s at the M50's 1.45 C / 0.7 C moves 0.19 / 0.09 of a segment)
+        (0.5 + 0.1 / N_TABLE, 0.95, 1.0),
+        (0.5 - 0.05 / N_TABLE, -0.95, 1.0),
         (0.5 + 0.3 / N_TABLE, 0.95, 10.0),  # across several in one step
         (0.21, 0.9, 10.0),
         (0.97, -0.9, 10.0),
@@ -220,7 +283,7 @@ def test_step_across_table_points_books_the_ocv_integral(soc0, frac, dt_s):
     store = bat.stored_J()
     assert bat.chem_power_W * dt_s == pytest.approx(chem, rel=1e-12, abs=1e-14 * store)
     # terminal energy + the resistors' heat + the capacitors' gain = the chemical energy
-    c1 = p.tau1_s / bat.r1_ohm
+    c1 = p.tau1_s / (p.cells_series * p.r1_cell_ohm / bat.n_p)  # fixed (tau follows R1)
     d_cap = 0.5 * c1 * (bat.v1_V**2 - v0**2)
     assert (power + bat.heat_W) * dt_s + d_cap == pytest.approx(chem, rel=1e-12, abs=1e-14 * store)
     assert bat.stored_drop_J == pytest.approx(chem - d_cap, rel=1e-12, abs=1e-14 * store)

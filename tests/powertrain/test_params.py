@@ -4,11 +4,14 @@ defaults carry the HYPSTAIR figures (200 kW take-off, 150 kW continuous, 100 kW 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import pytest
 
 from cosim.contracts.errors import ParameterError
+from powertrain.battery import Battery
 from powertrain.model import Powertrain
+from powertrain.motor import dc_from_shaft_W
 from powertrain.params import (
     BatteryParams,
     IceParams,
@@ -82,10 +85,21 @@ def test_defaults_are_the_hypstair_figures():
     assert p.motor.takeoff_W == 200e3
     assert p.motor.continuous_W == 150e3
     assert p.ice.generator_rated_W == 100e3
-    assert 20 * 3.6e6 <= p.battery.nominal_energy_J <= 30 * 3.6e6
+    # the pack is sized from the cell's ratings (docs/powertrain.md): the fewest cells in
+    # parallel whose 1.45 C continuous current gives the battery's share of the 200 kW take-off
+    # (the motor's DC side less the generator's 99.75 kW, held to the 110 kW discharge limit)
+    # from half charge up
+    b = p.battery
+    share_W = dc_from_shaft_W(p.motor.takeoff_W, p.motor) - p.ice.electrical_rated_W
+    assert b.p_discharge_max_W < share_W < 1.05 * b.p_discharge_max_W
+    for n_p, carries in ((b.cells_parallel, True), (b.cells_parallel - 1, False)):
+        bat = Battery(replace(b, cells_parallel=n_p), 0.5)
+        bat.limits(0.01)
+        assert (bat.dis_max_W >= b.p_discharge_max_W * (1 - 1e-9)) is carries, n_p
+    assert 75 * 3.6e6 <= b.nominal_energy_J <= 90 * 3.6e6
 
 
 def test_derived_values_follow_overridden_fields():
     b = BatteryParams(strings=3)
-    assert b.capacity_Ah == pytest.approx(3 * 4 * 5.0)
-    assert b.cells == 180 * 4 * 3
+    assert b.capacity_Ah == pytest.approx(3 * 12 * b.cell_capacity_Ah)
+    assert b.cells == 180 * 12 * 3
