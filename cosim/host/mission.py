@@ -97,6 +97,12 @@ def _check_arguments(
         )
 
 
+def scene_content(scene: HapticScene) -> tuple:
+    """What a scene renders and says, without its seq and time: the lever in real time stamps
+    every scene it sends anew, so the recording compares this (in every mode)."""
+    return (scene.friction, scene.bumps, scene.graininess, scene.return_force, scene.cues)
+
+
 def run_mission(
     scenario: Scenario | str | os.PathLike[str] | None = None,
     mode: str = "in-process",
@@ -191,7 +197,8 @@ class _Loop:
     ac_due: int = 0
     ac_seq: int = 0
     intent_seq: int = 0
-    last_scene_seq: int = -1
+    last_scene: tuple | None = None
+    """`scene_content` of the last scene recorded."""
     intent: LeverIntent | None = None
     lever_state: LeverState | None = None
     scene: HapticScene | None = None
@@ -522,9 +529,11 @@ class _Host:
             rec.write(self.keys.powertrain, t, pt_state)
             if intent is not None:
                 rec.write(self.keys.intent, intent.t_s, intent)
-            if scene is not None and scene.seq != loop.last_scene_seq:
-                rec.write(self.keys.scene, scene.t_s, scene)  # scenes as they change
-                loop.last_scene_seq = scene.seq
+            if scene is not None:
+                content = scene_content(scene)
+                if content != loop.last_scene:  # scenes as their content changes
+                    rec.write(self.keys.scene, scene.t_s, scene)
+                    loop.last_scene = content
             if lever_state is not None:
                 rec.write(self.keys.state, lever_state.t_s, lever_state)
             rec.maybe_flush()
