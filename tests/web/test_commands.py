@@ -64,6 +64,7 @@ def test_progress_bar_shows_the_fraction_of_the_recording_read(tmp_path):
     assert quiet.getvalue() == "" and q.n == 1000
 
 
+@pytest.mark.process  # makes a recording with a `cosim run` child process
 def test_recording_span_comes_from_the_summary(tmp_path):
     import subprocess
     import sys

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from cosim.host.recording import read_recording
 from web.foxglove import layout
 
@@ -18,6 +20,7 @@ def test_shipped_layout_is_the_generated_one():
     assert shipped == layout("default")
 
 
+@pytest.mark.process  # makes a recording with a `cosim run` child process
 def test_every_path_names_a_topic_and_a_field_of_a_recording(tmp_path):
     rec = tmp_path / "r.mcap"
     r = subprocess.run(
