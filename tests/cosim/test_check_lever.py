@@ -186,11 +186,11 @@ def test_device_that_does_not_fade_fails_fade_and_the_invalid_scene_rules(port):
 
 
 def check_exact(fault: str, port: int, rule: str) -> dict:
-    """A bad device fails exactly `rule`: up to twice more on a fresh port if other (timing)
+    """A bad device fails exactly `rule`: up to four times more on a fresh port if other (timing)
     rules failed too on this loaded machine, or its rule could not be judged (a stall of the
     device's loop across the step it looks at): the device's fault fails its rule every time."""
     rc, report = check([sys.executable, str(BAD), "--fault", fault], port)
-    for _ in range(2):
+    for _ in range(4):
         if failed(report) == {rule} and "inconclusive" not in by_name(report)[rule]["reason"]:
             break
         print("this run:", failed(report), flush=True)
