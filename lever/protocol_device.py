@@ -38,7 +38,7 @@ import msgspec
 
 from cosim import bus as busmod
 from cosim.bus import Bus
-from cosim.bus.pacing import Pacer
+from cosim.bus.pacing import Pacer, PriorityLease
 from cosim.contracts.clock import TICK_HZ
 from cosim.contracts.errors import ParameterError, UserError, require
 from cosim.contracts.messages import DeviceInfo, HapticScene, LeverIntent, LeverState
@@ -220,15 +220,31 @@ class ProtocolDevice:
         return self.last_state
 
     def run(
-        self, stop: threading.Event | None = None, duration_s: float | None = None
+        self,
+        stop: threading.Event | None = None,
+        duration_s: float | None = None,
+        rt_priority: bool = False,
     ) -> dict[str, Any]:
-        """Step in real time until `stop` is set or `duration_s` has passed; return stats()."""
+        """Step in real time until `stop` is set or `duration_s` has passed; return stats().
+
+        rt_priority: the loop's thread, and Zenoh's threads that carry its states, in the
+        real-time scheduling class while it runs (cosim.bus.pacing.PriorityLease), as `cosim
+        lever` does: a device in a process of its own on a shared machine is otherwise starved
+        by any busy neighbour at the same priority (states late or dropped). Off for a device
+        run inside another program's process (its other threads would be raised too)."""
         stop = stop or threading.Event()
         pacer = Pacer(self.ticks_per_step / TICK_HZ, spin_s=0.0)
+        lease = PriorityLease() if rt_priority else None
         t_end = None if duration_s is None else time.monotonic() + duration_s
-        while not stop.is_set() and (t_end is None or time.monotonic() < t_end):
-            pacer.wait()
-            self.step()
+        try:
+            while not stop.is_set() and (t_end is None or time.monotonic() < t_end):
+                pacer.wait()
+                if lease is not None:
+                    lease.renew()  # the first time raises; then Zenoh's new threads too
+                self.step()
+        finally:
+            if lease is not None:
+                lease.close()
         out = self.stats()
         out["pacing"] = pacer.stats()
         return out
@@ -265,6 +281,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--hand", default="a", help="simulated hand model (lever.device.HANDS)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--duration", type=float, default=None, help="stop after this many seconds")
+    ap.add_argument(
+        "--no-rt",
+        action="store_true",
+        help="do not ask for the real-time scheduling class (SCHED_RR) for the state loop",
+    )
     args = ap.parse_args(argv)
     try:
         if args.hand not in HANDS:
@@ -276,7 +297,7 @@ def main(argv: list[str] | None = None) -> int:
         with busmod.open_bus(busmod.config_from_namespace(args)) as bus:
             dev = ProtocolDevice(bus, sim, sim_info(sim, state_rate_Hz=args.rate))
             try:
-                dev.run(stop, duration_s=args.duration)
+                dev.run(stop, duration_s=args.duration, rt_priority=not args.no_rt)
             except KeyboardInterrupt:
                 pass
             finally:

@@ -172,10 +172,13 @@ def test_a_lever_that_loses_the_host_fades_to_neutral(mode):
         host.wait(10)
         t_lost = time.monotonic()
         assert hosts.wait_lost(10.0)
-        assert wait_for(lambda: states[-1][0] > t_lost + 0.3, 10.0)
+        assert wait_for(lambda: states[-1][0] > t_lost, 10.0)
+        t_dev0 = next(s.t_s for w, s in states if w > t_lost)
+        # the lever's own clock, not the wall's: a starved lever takes longer than 0.3 s of
+        # wall time to run 0.3 s of its own (flake hunt under load: 1 in 20 had no state yet)
+        assert wait_for(lambda: states[-1][1].t_s - t_dev0 >= 0.3, 10.0)
         after = [(w, s) for w, s in states if w > t_lost]
-        # the lever's own clock: force gone within 100 ms of losing the host
-        t_dev0 = after[0][1].t_s
+        # force gone within 100 ms of losing the host
         faded = [s for _, s in after if s.t_s - t_dev0 >= 0.1]
         assert faded and all(abs(s.force_ref_N) < 0.5 for s in faded)
 
@@ -212,7 +215,10 @@ def test_through_a_router_process_with_client_sessions():
             lever_process(ep, "links", "--mode", "lockstep", "--zenoh-mode", "client"),
             open_bus(BusConfig(run="links", mode="client", connect=(ep,))) as bus,
         ):
-            link = LockstepLink(bus)
+            # what is tested is the route and the answers, not the reply timeout (2 s by
+            # default; test_lockstep_lever_kill9_... tests it): a generous deadline, since a
+            # starved lever once answered a step later than 2 s (flake hunt, load ~15)
+            link = LockstepLink(bus, reply_timeout_s=30.0)
             assert link.wait_for_lever(LEVER_UP_S)
             ref = build(LeverControllerSpec())
             for k in range(20):

@@ -44,9 +44,9 @@ def stop(proc: subprocess.Popen) -> str:
     return proc.stderr.read() if proc.stderr else ""
 
 
-DEVICE_S = 90
+DEVICE_S = 120
 """How long a device runs (its --duration): longer than a check may take (its discovery
-timeout of 30 s, its windows), so a check slowed by a loaded machine never sees its device end
+timeout of 60 s, its windows), so a check slowed by a loaded machine never sees its device end
 (30 s did, at load 14); the test stops the device once the checker is done."""
 
 
@@ -57,15 +57,16 @@ def check(device_cmd: list[str] | None, port: int, *extra: str) -> tuple[int, di
     own code: the parser, the bus, the report), the device a process of its own: a new Python
     for the checker only repeated its start (about 0.5 s of CPU a test); its command line as a
     process is test_an_unknown_rule_exits_2_naming_it's and test_bad_checker_option_...'s.
-    Its time is bounded by its own limits: discovery (`--timeout 30`) and at most three takes
+    Its time is bounded by its own limits: discovery (`--timeout 60`) and at most three takes
     of a window."""
     endpoint = f"tcp/127.0.0.1:{port}"
     cmd = [*device_cmd, "--duration", str(DEVICE_S), "--connect", endpoint] if device_cmd else []
     dev = start(cmd) if cmd else None
     out = io.StringIO()
     try:
-        # a device process may take seconds to start on a loaded machine: wait up to 30 s
-        args = ["check-lever", "--listen", endpoint, "--json", "--timeout", "30", *extra]
+        # a device process may take seconds to start on a loaded machine: wait up to 60 s
+        # (`cosim lever` took over 30 s once, flake hunt at load ~15)
+        args = ["check-lever", "--listen", endpoint, "--json", "--timeout", "60", *extra]
         with contextlib.redirect_stdout(out):
             code = main(args)
     finally:
