@@ -1,6 +1,12 @@
 """Fuzzing: 1,000 random and malformed payloads on every key the host, the lever controller and
 the web view subscribe to; no crash, every payload counted as a rejection under its key, service
-goes on."""
+goes on.
+
+The bus tests here are `parallel` (docs/testing.md, "Phases"): they judge no timing. Every wait
+is an event with a generous deadline (a matched subscription, a linked peer, a token, the
+receiver's own count, an answer or a host event that was sent behind every bad payload on the
+same link), and each asserts counts, not durations; a flake hunt on 2 workers under two CPU
+hogs passed them (issue 14)."""
 
 from __future__ import annotations
 
@@ -26,7 +32,7 @@ from cosim.contracts.messages import (
 )
 from cosim.host.links import LockstepLink, RealtimeLink
 from tests.conftest import free_port
-from tests.cosim.busutil import LEVER_UP_S, intent, lever_process, powertrain, wait_for
+from tests.cosim.busutil import LEVER_UP_S, START_S, intent, lever_process, powertrain, wait_for
 
 N = 1000
 
@@ -137,6 +143,7 @@ def test_generator_makes_only_invalid_payloads():
 
 
 @pytest.mark.bus
+@pytest.mark.parallel  # counts only, on events (module docstring)
 def test_host_side_survives_and_counts_every_bad_payload():
     ep = f"tcp/127.0.0.1:{free_port()}"
     with open_bus(BusConfig(run="fz", listen=(ep,))) as bus:
@@ -169,6 +176,7 @@ def _stop_and_stats(proc) -> dict:
 
 
 @pytest.mark.bus
+@pytest.mark.parallel  # counts only, on events (module docstring)
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 def test_lever_side_survives_and_counts_every_bad_payload(mode):
     ep = f"tcp/127.0.0.1:{free_port()}"
@@ -216,6 +224,7 @@ def test_lever_side_survives_and_counts_every_bad_payload(mode):
 
 
 @pytest.mark.bus
+@pytest.mark.parallel  # counts only, on events (module docstring)
 def test_web_view_process_side_survives_and_counts_every_bad_payload():
     """The web view's bus side (web.live.LiveLink) reads every host and lever key and cmd/*."""
     live = pytest.importorskip("web.live")
@@ -255,6 +264,7 @@ def test_web_view_process_side_survives_and_counts_every_bad_payload():
 
 
 @pytest.mark.bus
+@pytest.mark.parallel  # counts only, on events (module docstring); paused while attacked
 def test_the_mission_host_process_survives_and_counts_every_bad_payload():
     """`cosim run` itself (a real-time host with its lever controller): 1,000 bad payloads on
     each key only the host reads, run control (cmd/*) and the virtual lever's intent; the run
@@ -275,9 +285,10 @@ def test_the_mission_host_process_survives_and_counts_every_bad_payload():
     )  # fmt: skip
     try:
         with open_bus(BusConfig(run="default", connect=(ep,))) as watch_bus:
-            # the host reads run control once its lever controller is up
-            assert watch_bus.watch("host").wait_alive(60.0)
-            assert watch_bus.watch("lever").wait_alive(60.0)
+            # the host reads run control once its lever controller is up (hang guards: a
+            # start beside ./test's computing phase-1 workers can take a minute)
+            assert watch_bus.watch("host").wait_alive(START_S)
+            assert watch_bus.watch("lever").wait_alive(LEVER_UP_S)
             k = watch_bus.keys
         targets = {k.cmd("pause"): Command, k.cmd("speed"): Command, k.intent: LeverIntent}
         with open_bus(BusConfig(run="default", connect=(ep,))) as atk:

@@ -39,6 +39,7 @@ def host():
         yield ep, bus
 
 
+@pytest.mark.parallel  # lockstep judges no timing (its reply timeout 10 s): docs/testing.md
 def test_lockstep_over_the_bus_gives_the_in_process_results_bit_for_bit(host):
     ep, bus = host
     with lever_process(ep, "links", "--mode", "lockstep", "--hand", "b", "--seed", "7"):

@@ -141,6 +141,7 @@ def test_lever_killed_stopped_and_restarted_while_a_mission_runs(tmp_path):
     assert r.summary["sim_time_s"] >= 4.99  # the mission flew on
 
 
+@pytest.mark.parallel  # lockstep, counts only (docs/testing.md)
 def test_mission_host_counts_every_bad_payload_on_its_subscriptions():
     """The host of a mission also reads cmd/* (run control) and lever/intent (web pilot):
     1,000 bad payloads on each, the mission flies on, each one counted."""
