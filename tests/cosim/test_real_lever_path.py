@@ -46,10 +46,9 @@ class Flight:
         tmp_path: Path,
         device_cmd: list[str],
         max_time_s: float = 12.0,
-        extra_scenes_after_s: float | None = None,
     ) -> None:
-        self.extra_scenes_after_s = extra_scenes_after_s
-        """From this long after the start on, the observer sends scenes too (a second sender)."""
+        self.second_sender = threading.Event()
+        """Once set, the observer sends scenes too (a second scene sender on the run)."""
         self.port = free_port()
         self.endpoint = f"tcp/127.0.0.1:{self.port}"
         self.rec = tmp_path / "flight.mcap"
@@ -110,11 +109,9 @@ class Flight:
             bus.on_message(bus.keys.powertrain, PowertrainState, on_power)
             pub = bus.publisher(bus.keys.intent, LeverIntent)
             scenes = bus.publisher(bus.keys.scene, HapticScene)
-            t0 = time.monotonic()
             while not self._stop.is_set() and self.host.poll() is None:
                 pub.put(LeverIntent(position_m=TARGET_M, source="test"))
-                extra = self.extra_scenes_after_s
-                if extra is not None and time.monotonic() - t0 > extra:
+                if self.second_sender.is_set():
                     for _ in range(5):
                         scenes.put(HapticScene(cues=("test",)))
                         time.sleep(0.01)  # pacing: the second sender's scenes at 100 Hz
@@ -297,9 +294,16 @@ def test_a_device_slower_than_its_info_says_is_flown_with_a_warning(tmp_path):
 def test_a_second_scene_sender_on_the_run_is_reported(tmp_path):
     # another process sends scenes too (a forgotten `cosim check-lever`, a controller started
     # before the host): the scenes' seq sequences interleave, and the host says so
-    """Slow: an 8 s real-time flight with a real device process."""
+    # the second sender starts once the device has flown a second (one sender until then), and
+    # the run is ended once the host has said so (it used to start 4 s of wall time in and fly
+    # a fixed 8 s to the end)
+    """Slow: a real-time flight with a real device process, until the host's warning."""
     cmd = [sys.executable, str(EXAMPLE), "--duration", "60"]
-    with Flight(tmp_path, cmd, max_time_s=8.0, extra_scenes_after_s=4.0) as f:
+    with Flight(tmp_path, cmd, max_time_s=120.0) as f:
+        f.wait("a second flown with the device", lambda: f.flying_s(1.0))
+        f.second_sender.set()
+        f.wait("second_scene_sender", lambda: f.first("second_scene_sender"))
+        f.interrupt()
         summary = f.finish()
     warned = f.first("second_scene_sender")
     assert warned is not None, [e.kind for _, e in f.events]
