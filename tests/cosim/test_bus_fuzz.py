@@ -179,6 +179,8 @@ def _stop_and_stats(proc) -> dict:
 @pytest.mark.parallel  # counts only, on events (module docstring)
 @pytest.mark.parametrize("mode", ["lockstep", "realtime"])
 def test_lever_side_survives_and_counts_every_bad_payload(mode):
+    """Slow: a `cosim lever` process (its start-up: the token, the kernel loaded) and 1,000 bad
+    payloads on each key it reads, all counted before it is stopped."""
     ep = f"tcp/127.0.0.1:{free_port()}"
     with open_bus(BusConfig(run="fz", listen=(ep,))) as bus:
         k = bus.keys

@@ -41,6 +41,7 @@ def host():
 
 @pytest.mark.parallel  # lockstep judges no timing (its reply timeout 10 s): docs/testing.md
 def test_lockstep_over_the_bus_gives_the_in_process_results_bit_for_bit(host):
+    """Slow: a `cosim lever` process and 600 lockstep exchanges, each a round trip on the bus."""
     ep, bus = host
     with lever_process(ep, "links", "--mode", "lockstep", "--hand", "b", "--seed", "7"):
         link = LockstepLink(bus, reply_timeout_s=10.0)  # a loaded shared machine stalls
