@@ -168,6 +168,7 @@ class LeverNode:
         self._last_step: int | None = None
         self._cached: LeverReply | None = None
         self._free_t_s = 0.0
+        self._free_since_reset = False
         self._faded = False
         self.pacer: Pacer | None = None
         self.clock = SpeedClock(self.p.speed)
@@ -287,10 +288,14 @@ class LeverNode:
         if self._cached is not None and req.step == self._last_step:
             self._reply.put(self._cached, t_s=req.t_s)
             return
-        if self._last_step is not None and (req.step == 0 or req.step < self._last_step):
-            # a new run (or a restarted host): start from the initial state, as in-process
+        last = self._last_step
+        advanced = last is not None or self._free_since_reset
+        if advanced and (req.step == 0 or (last is not None and req.step < last)):
+            # a new run (or a restarted host): start from the initial state, as in-process;
+            # free-running steps count too (a host lost before its first request, then back)
             self.ctrl = self._new_controller()
             self.resets += 1
+            self._free_since_reset = False
         scene, state = self.ctrl.exchange(
             req.step, req.t_s, req.powertrain, req.intent, req.cues_on
         )
@@ -317,6 +322,7 @@ class LeverNode:
         dev.advance(self.p.spec.exchange_ticks, intent_m)
         self._free_t_s += self._dt_s
         self.free_steps += 1
+        self._free_since_reset = True
         state = dev.state(t_s=self._free_t_s, seq=0, step=-1)
         self.ctrl.last_state = state
         if self._state is not None:

@@ -39,10 +39,21 @@ def host():
         yield ep, bus
 
 
+@pytest.fixture
+def host_default_lease():
+    """A host session with Zenoh's own lease: `host`'s 300 ms one is for the tests of a lost
+    lever; a test of something else must not lose the lever when this process is starved for
+    300 ms (flake hunt under load: the lever dropped the host at step 274, or free-ran before
+    step 0)."""
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    with open_bus(BusConfig(run="links", listen=(ep,))) as bus:
+        yield ep, bus
+
+
 @pytest.mark.parallel  # lockstep judges no timing (its reply timeout 10 s): docs/testing.md
-def test_lockstep_over_the_bus_gives_the_in_process_results_bit_for_bit(host):
+def test_lockstep_over_the_bus_gives_the_in_process_results_bit_for_bit(host_default_lease):
     """Slow: a `cosim lever` process and 600 lockstep exchanges, each a round trip on the bus."""
-    ep, bus = host
+    ep, bus = host_default_lease
     with lever_process(ep, "links", "--mode", "lockstep", "--hand", "b", "--seed", "7"):
         link = LockstepLink(bus, reply_timeout_s=10.0)  # a loaded shared machine stalls
         assert link.wait_for_lever(LEVER_UP_S)

@@ -133,6 +133,31 @@ def test_lockstep_lever_fades_when_the_host_is_gone(host):
 
 
 @pytest.mark.bus
+def test_a_host_lost_before_its_first_request_then_back_starts_from_the_initial_state(host):
+    """A lever that free-ran (a host seen, then lost before asking anything: a starved host
+    whose lease ran out) answers the next step 0 as in-process, not from its drifted device
+    (flake hunt: a lockstep run's step 0 differed by the sensor's noise)."""
+    ep, bus = host
+    replies = bus.queue(bus.keys.reply, LeverReply, 64)
+    host2 = open_bus(BusConfig(run="nd", connect=(ep,)))
+    host2.token("host")
+    with _Running(ep, NodeParams(mode="lockstep")) as node:
+        assert bus.watch("lever").wait_alive(LEVER_UP_S)
+        assert wait_for(lambda: node.host_seen, 30.0)
+        host2.close()  # the run's host goes before its first request (this session has no token)
+        assert wait_for(lambda: node.free_steps >= 10, 30.0)  # the device ran on its own
+        bus.token("host")
+        pub = bus.publisher(bus.keys.step, LeverStep, reliable=True)
+        assert pub.wait_matching(30.0)
+        pub.put(_req(0))
+        got = replies.get(30.0)
+        fresh = build(LeverControllerSpec())
+        assert got is not None and got.step == 0
+        assert got.state == fresh.exchange(0, 0.0, _req(0).powertrain, _req(0).intent, True)[1]
+        assert node.resets == 1
+
+
+@pytest.mark.bus
 def test_realtime_cue_logic_drives_an_external_device(host):
     """--device external: scenes computed from the host's newest request and the device's
     reported position, labelled with the request's time; one neutral scene when the host goes."""
