@@ -100,36 +100,43 @@ def _refuse_a_second_controller(
 
     Waits up to `host_wait_s` for the host's token first (the link to the host is up then),
     and asks the host whether it sees `alive/lever` held (host/lever_held: the host is linked
-    to every controller of its run); then asks the bus itself for `look_s`, and on until `ready` is set (this process's start-up, which the
-    look overlaps: `_Look`): peers do not forward for each other, so the other controller's
-    token answers only once gossip has linked this session to it directly (one query right
-    after the host's token missed it in CI; a 1 s look missed it at load 15). A controller
-    started before its host is not seen here, and the host reports a second scene sender on
-    lever/scene instead. `cancel` ends the look at once, finding nothing (the start-up failed)."""
+    to every controller of its run); a host token that comes later, while the look lasts, is
+    asked then (under load a new session's link to its host took longer than 1 s). Then it
+    asks the bus itself for `look_s`, and on until `ready` is set (this process's start-up,
+    which the look overlaps: `_Look`): peers do not forward for each other, so the other
+    controller's token answers only once gossip has linked this session to it directly (one
+    query right after the host's token missed it in CI; a 1 s look missed it at load 15). A
+    controller started before its host is not seen here, and the host reports a second scene
+    sender on lever/scene instead. `cancel` ends the look at once, finding nothing (the
+    start-up failed)."""
     watch = bus.watch("host")
-    try:
-        host_seen = watch.wait_alive(host_wait_s)
-    finally:
-        watch.undeclare()
     deadline = time.monotonic() + look_s
-    # the host first: every controller of the run links to it, so its answer does not wait for
-    # gossip to link this session to the other controller (a 1 s look missed that under load)
-    held = host_seen and any(
-        a.held for a in bus.query(bus.keys.lever_held, LeverPresence, timeout_s=1.0)
-    )
 
     def looking() -> bool:
         if cancel is not None and cancel.is_set():
             return False
         return time.monotonic() < deadline or (ready is not None and not ready.is_set())
 
-    held = held or (looking() and bus.present("lever", timeout_s=0.25))
-    while not held and looking():
-        # polling interval: with no token on the key a query returns at once (~9,500 a
-        # second with a host on the bus); spinning so, the look takes the GIL from the
-        # warm-up beside it at every switch (a second of Python beside it took 1.3 s)
-        time.sleep(LOOK_EVERY_S)
-        held = bus.present("lever", timeout_s=0.25)
+    def host_says_held() -> bool:
+        # every controller of the run links to its host, so its answer does not wait for
+        # gossip to link this session to the other controller (a 1 s look missed that)
+        return any(a.held for a in bus.query(bus.keys.lever_held, LeverPresence, timeout_s=1.0))
+
+    try:
+        asked = watch.wait_alive(host_wait_s)
+        held = asked and host_says_held()
+        held = held or (looking() and bus.present("lever", timeout_s=0.25))
+        while not held and looking():
+            # polling interval: with no token on the key a query returns at once (~9,500 a
+            # second with a host on the bus); spinning so, the look takes the GIL from the
+            # warm-up beside it at every switch (a second of Python beside it took 1.3 s)
+            time.sleep(LOOK_EVERY_S)
+            if not asked and watch.alive():  # the host's token came late (a loaded machine)
+                asked = True
+                held = host_says_held()
+            held = held or bus.present("lever", timeout_s=0.25)
+    finally:
+        watch.undeclare()
     if held and not (cancel is not None and cancel.is_set()):
         raise UserError(
             f"another lever controller is on run {bus.cfg.run!r} ({bus.keys.alive('lever')} "

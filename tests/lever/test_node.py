@@ -446,3 +446,44 @@ def test_the_look_asks_the_host_which_sees_every_controller_of_its_run(host):
                     _refuse_a_second_controller(me, host_wait_s=30.0, look_s=0.0)
     finally:
         link.close()
+
+
+@pytest.mark.bus
+def test_a_host_token_that_comes_during_the_look_is_asked_then():
+    """Under load a new session's link to its host took longer than the look's first wait for
+    the host (1 s), and the second controller was not refused (issue 14's hunt): a host whose
+    token appears while the look still lasts is asked then. Here the host (saying "held", no
+    token anywhere) declares itself only once the look has begun polling the bus."""
+    from cosim.commands.lever import _refuse_a_second_controller
+    from cosim.contracts.messages import LeverPresence
+
+    ep = f"tcp/127.0.0.1:{free_port()}"
+    with open_bus(BusConfig(run="nl", listen=(ep,))) as fake:
+        fake.queryable(fake.keys.lever_held, lambda: LeverPresence(held=True))
+        with open_bus(BusConfig(run="nl", connect=(ep,))) as me:
+            polls = []
+            real_present = me.present
+
+            def present(who: str, timeout_s: float = 1.0) -> bool:
+                polls.append(who)
+                return real_present(who, timeout_s=timeout_s)
+
+            me.present = present  # type: ignore[method-assign]
+            ready = threading.Event()  # the start-up: not done until the test says so
+            found: list[BaseException] = []
+
+            def look() -> None:
+                try:
+                    _refuse_a_second_controller(me, host_wait_s=0.0, look_s=0.0, ready=ready)
+                except UserError as exc:
+                    found.append(exc)
+
+            t = threading.Thread(target=look, daemon=True)
+            t.start()
+            assert wait_for(lambda: len(polls) >= 2, 60.0)  # past its first wait, polling
+            fake.token("host")  # the host's token comes now
+            t.join(60.0)  # the look ends on the host's answer, with the start-up still going
+            ready.set()
+            t.join(60.0)
+            assert not t.is_alive()
+            assert found and "another lever controller is on run 'nl'" in str(found[0])
