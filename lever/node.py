@@ -201,7 +201,11 @@ class LeverNode:
         else:
             self.cues = build_cues(self.p.spec)
             self._reqs = bus.latest(k.step, LeverStep)
-            self._dev_states = bus.latest(k.state, LeverState)
+            # the simulated device runs in this process: its states and this node's scenes
+            # pass between them directly, not through Zenoh's local delivery (a callback
+            # thread woken for each of ~300 messages a simulated second); an external
+            # device's states come on lever/state
+            self._dev_states = bus.latest(k.state, LeverState) if self.p.device != "sim" else None
             # the run's speed factor follows the host's (the web view's speed choice, cmd/speed)
             self._speed_new: float | None = None
             self._speed_cmds = bus.on_message(k.cmd("speed"), Command, self._on_speed)
@@ -210,7 +214,11 @@ class LeverNode:
                 # the scene watchdog runs on the device's own run time: held while the host
                 # is paused, as the device is
                 self.protocol_device = ProtocolDevice(
-                    bus, sim, sim_info(sim), clock=lambda: self._device_run_s
+                    bus,
+                    sim,
+                    sim_info(sim),
+                    clock=lambda: self._device_run_s,
+                    remote_scenes_only=True,
                 )
         bus.token("lever")
 
@@ -428,22 +436,31 @@ class LeverNode:
         (docs/lever-protocol.md).
         """
         assert self.cues is not None
-        self._dev_states.latest()
-        dev_state = self._dev_states.last
+        if self._dev_states is not None:
+            self._dev_states.latest()
+            dev_state = self._dev_states.last
+        else:
+            dev_state = self.protocol_device.last_state
         if req is None or dev_state is None:
             if req is None and self.protocol_device is not None and self._host_alive.is_set():
                 return  # the host paused (or stalled): the simulated device holds with it
             if self.host_seen and req is None:
                 if not self._faded:
-                    self._scene.put(HapticScene(t_s=self._free_t_s))
+                    self._put_scene(HapticScene(t_s=self._free_t_s))
                     self._faded = True
                 self.free_steps += 1
             return
         scene = self.cues.scene(req.powertrain, dev_state.position_m, req.cues_on)
-        self._scene.put(scene, t_s=req.t_s)
+        self._put_scene(scene, req.t_s)
         self._free_t_s = req.t_s
         self._faded = False
         self.steps += 1
+
+    def _put_scene(self, scene: HapticScene, t_s: float | None = None) -> None:
+        """Publish a scene on lever/scene; the simulated device here takes it as sent."""
+        sent = self._scene.put(scene, t_s=t_s)
+        if self.protocol_device is not None:
+            self.protocol_device.take_scene(sent)
 
     def stats(self) -> dict[str, Any]:
         out: dict[str, Any] = {

@@ -119,7 +119,11 @@ class ProtocolDevice:
         state_rate_Hz: float | None = None,
         intent0_m: float | None = None,
         clock: Callable[[], float] = time.monotonic,
+        remote_scenes_only: bool = False,
     ) -> None:
+        """`remote_scenes_only`: the scenes of this process's own session come by `take_scene`
+        (its cue logic runs here: `cosim lever`), so the subscriber takes only other sessions'
+        (a scene through Zenoh's local delivery woke a callback thread for each one)."""
         rate = float(state_rate_Hz if state_rate_Hz is not None else info.state_rate_Hz)
         require(100.0 <= rate <= 1000.0, "state_rate_Hz", rate, "in [100, 1000] Hz")
         require(
@@ -153,7 +157,9 @@ class ProtocolDevice:
         self.last_state: LeverState | None = None
         k = bus.keys
         self._state_pub = bus.publisher(k.state, LeverState)
-        self._scene_sub = bus.on_message(k.scene, HapticScene, self._on_scene)
+        self._scene_sub = bus.on_message(
+            k.scene, HapticScene, self._on_scene, remote_only=remote_scenes_only
+        )
         self._intent_sub = bus.latest(k.intent, LeverIntent)
         self._queryable = bus.queryable(k.info, lambda: self.info)
         self._token: Any = None
@@ -172,6 +178,11 @@ class ProtocolDevice:
             self._new_scene = scene
             self._scene_rx_s = self._clock()
             self.scenes_accepted += 1
+
+    def take_scene(self, scene: HapticScene) -> None:
+        """A scene this process published on lever/scene (as sent: its seq and time), handed
+        over directly (`remote_scenes_only`): checked and taken as one from the bus is."""
+        self._on_scene(scene, self.bus.keys.scene)
 
     # ---------------------------------------------------------------------------- step
 
