@@ -341,7 +341,8 @@ class LeverNode:
             period1_s = self._dt_s
             cue_every = 1
         self.priority = raise_priority(realtime=self.p.rt_priority, others_rr=self.p.rt_priority)
-        self.pacer = pacer = Pacer(period1_s / self.speed)
+        # its spin at most 2 % of a period (the default tenth: 10 % of a core at x10)
+        self.pacer = pacer = Pacer(period1_s / self.speed, spin_norm=0.02)
         # slower than real time, the host's requests come further apart: the same number of
         # missed exchanges means a longer wait
         host_timeout_s = self.p.host_timeout_s / min(self.speed, 1.0)
@@ -353,8 +354,7 @@ class LeverNode:
                     speed, self._speed_new = self._speed_new, None
                     if speed != self.speed:
                         self.clock.set_speed(speed)
-                        pacer.period_s = period1_s / speed
-                        pacer.reset()
+                        pacer.set_period(period1_s / speed)
                         host_timeout_s = self.p.host_timeout_s / min(speed, 1.0)
                         self.speed_changes += 1
                         log.info("speed factor %g (cmd/speed)", speed)

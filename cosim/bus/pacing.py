@@ -165,13 +165,24 @@ class Pacer:
     `wait()` returns the lateness of the step it released, in seconds. The default spin,
     0.5 ms (at most a tenth of the period), covers Linux's sleep overshoot (~0.05-0.1 ms) at
     10 % of a core at 200 Hz; a longer spin only burns CPU the other processes need.
+    `spin_norm` caps the spin at that fraction of the period (the real-time host and lever
+    give 0.02: at x10 their 1 ms and 0.5 ms periods spun 10 % of a core each); `set_period`
+    changes the period and the spin with it (a speed change).
     """
 
-    def __init__(self, period_s: float, spin_s: float = 0.0005, max_behind_s: float = 0.1) -> None:
+    def __init__(
+        self,
+        period_s: float,
+        spin_s: float = 0.0005,
+        max_behind_s: float = 0.1,
+        spin_norm: float = 0.1,
+    ) -> None:
         if not period_s > 0:
             raise ValueError(f"period_s={period_s!r}: must be > 0")
+        self._spin_max_s = spin_s
+        self.spin_norm = spin_norm
         self.period_s = period_s
-        self.spin_s = min(spin_s, period_s / 10)
+        self.spin_s = min(spin_s, period_s * spin_norm)
         self.max_behind_s = max_behind_s
         self.k = 0
         self.skipped = 0
@@ -183,6 +194,14 @@ class Pacer:
         self._released: float | None = None
         self.watch = SpeedWatch()
         """The loop's speed reached (its owner feeds it the simulated time: `watch.update`)."""
+
+    def set_period(self, period_s: float) -> None:
+        """A new period (and its spin), the deadlines started anew (`reset`)."""
+        if not period_s > 0:
+            raise ValueError(f"period_s={period_s!r}: must be > 0")
+        self.period_s = period_s
+        self.spin_s = min(self._spin_max_s, period_s * self.spin_norm)
+        self.reset()
 
     def reset(self) -> None:
         """Start the deadlines anew (after a pause, a new period): the speed window too."""

@@ -74,6 +74,7 @@ if TYPE_CHECKING:  # the bus side is imported only when a bus mode starts (see a
     from cosim.host.control import RunControl
 
 MODES = ("in-process", "lockstep", "realtime")
+PACER_SPIN_NORM = 0.02  # the real-time pacer's spin, of a period (0.1: 10 % of a core at x10)
 
 Observer = Callable[
     [int, float, AircraftState, PowertrainState, HapticScene | None, LeverState | None], None
@@ -378,8 +379,7 @@ class _Host:
         if pacer is not None:
             period_s = self.sc.exchange_ticks / TICK_HZ / self.speed
             if pacer.period_s != period_s:
-                pacer.period_s = period_s
-                pacer.reset()
+                pacer.set_period(period_s)
             reached = pacer.watch.update(t_s, self.speed)  # said at once, the run slows down
             if reached is not None:
                 detail = f"x{self.speed:g} asked, x{reached:.3g} reached"
@@ -438,7 +438,7 @@ class _Host:
         if self.mode == "realtime":
             from cosim.bus.pacing import Pacer  # a bus mode: see the module's doc
 
-            self.pacer = Pacer(sc.exchange_ticks / TICK_HZ / self.speed)
+            self.pacer = Pacer(sc.exchange_ticks / TICK_HZ / self.speed, spin_norm=PACER_SPIN_NORM)
         return loop
 
     def run(self) -> None:
