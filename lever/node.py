@@ -182,7 +182,9 @@ class LeverNode:
         self._held_wall_s = -1.0
         self.priority = ""
         """Real time: the scheduling class the paced loop got (cosim.bus.pacing.raise_priority)."""
-        self._scene = bus.publisher(k.scene, HapticScene)
+        # real time: not express; the state the device step puts right after takes it in the
+        # same batch (one write to the host and one to the view, not two)
+        self._scene = bus.publisher(k.scene, HapticScene, express=False)
         self.host_watch = bus.watch("host", on_change=self._on_host)
         # before announcing this node, so the first exchange is as fast as the others
         warm_up(self.p, self._device_factory)
@@ -190,8 +192,9 @@ class LeverNode:
             device = self._device_factory()
             self.ctrl = build(self.p.spec, device)
             self._reply = bus.publisher(k.reply, LeverReply, reliable=True)
-            self._scene = bus.publisher(k.scene, HapticScene, observers_only=True)
-            self._state = bus.publisher(k.state, LeverState, observers_only=True)
+            # for observers only, put after the reply: not express (one batch for the two)
+            self._scene = bus.publisher(k.scene, HapticScene, observers_only=True, express=False)
+            self._state = bus.publisher(k.state, LeverState, observers_only=True, express=False)
             # answered on Zenoh's network thread (direct): no thread hand-off a step
             self._work = threading.Lock()
             self._requests = bus.on_message(k.step, LeverStep, self._on_request, direct=True)

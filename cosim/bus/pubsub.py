@@ -46,6 +46,7 @@ class Publisher(Generic[T]):
         reliable: bool = False,
         observers_only: bool = False,
         remote_only: bool = False,
+        express: bool = True,
     ) -> None:
         self.key = key
         self.kind = kind
@@ -60,7 +61,7 @@ class Publisher(Generic[T]):
             key,
             encoding=_JSON,
             congestion_control=cc,
-            express=True,
+            express=express,
             allowed_destination=zenoh.Locality.REMOTE if remote_only else None,
         )
         self._matched = True

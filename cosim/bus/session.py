@@ -68,9 +68,14 @@ class Bus:
         reliable: bool = False,
         observers_only: bool = False,
         remote_only: bool = False,
+        express: bool = True,
     ) -> Publisher[T]:
         """`observers_only`: skip the put while no subscriber matches (see Publisher);
-        `remote_only`: to other sessions only (this session's own subscribers never see it)."""
+        `remote_only`: to other sessions only (this session's own subscribers never see it);
+        `express=False`: Zenoh may carry the message in one batch (one write, one wake-up of
+        the receiver) with the messages put right after it on the same link (its adaptive
+        batching, at most 1 ms, only while the link's writer is behind); express (the default)
+        sends each message in a batch of its own."""
         return Publisher(
             self.session,
             key,
@@ -79,6 +84,7 @@ class Bus:
             reliable=reliable,
             observers_only=observers_only,
             remote_only=remote_only,
+            express=express,
         )
 
     def on_message(

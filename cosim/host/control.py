@@ -175,7 +175,8 @@ class RunControl:
         k = bus.keys
         self.bus = bus
         self.web_lever = web_lever
-        self.aircraft = bus.publisher(k.aircraft, AircraftState, observers_only=True)
+        # for observers only (the view): not express, batched with the host's next messages
+        self.aircraft = bus.publisher(k.aircraft, AircraftState, observers_only=True, express=False)
         self.events = bus.publisher(k.events, Event, reliable=True)
         self._lock = threading.Lock()
         self._cmd_q: deque[Command] = deque()

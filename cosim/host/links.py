@@ -82,15 +82,18 @@ class _BusLink:
         self._lease: PriorityLease | None = None
         """Real time: the SCHED_RR lease of the exchanging thread (RealtimeLink)."""
         self._req = self.bus.publisher(k.step, LeverStep, reliable=reliable)
+        # the powertrain state and the intent are put just before the request, not express: on
+        # each link they go in one batch with what follows (to the view: the two in one write
+        # instead of two; to the lever: the intent with the request), not one write each
         self._pt = (
-            self.bus.publisher(k.powertrain, PowertrainState, observers_only=True)
+            self.bus.publisher(k.powertrain, PowertrainState, observers_only=True, express=False)
             if publish_powertrain
             else None
         )
         # to other processes only: the host's own subscription to lever/intent (the web view's
         # virtual lever) must not receive the pilot's intent back every step
         self._intent = self.bus.publisher(
-            k.intent, LeverIntent, observers_only=True, remote_only=True
+            k.intent, LeverIntent, observers_only=True, remote_only=True, express=False
         )
         self.watch = self.bus.watch("lever", on_change=self._on_alive)
         self._presence: Any = None
