@@ -182,8 +182,7 @@ class LeverNode:
         self._held_wall_s = -1.0
         self.priority = ""
         """Real time: the scheduling class the paced loop got (cosim.bus.pacing.raise_priority)."""
-        # real time: not express; the state the device step puts right after takes it in the
-        # same batch (one write to the host and one to the view, not two)
+        # not express: batched with the device's state put right after (one write, not two)
         self._scene = bus.publisher(k.scene, HapticScene, express=False)
         self.host_watch = bus.watch("host", on_change=self._on_host)
         # before announcing this node, so the first exchange is as fast as the others
@@ -204,10 +203,8 @@ class LeverNode:
         else:
             self.cues = build_cues(self.p.spec)
             self._reqs = bus.latest(k.step, LeverStep)
-            # the simulated device runs in this process: its states and this node's scenes
-            # pass between them directly, not through Zenoh's local delivery (a callback
-            # thread woken for each of ~300 messages a simulated second); an external
-            # device's states come on lever/state
+            # a simulated device's states and scenes pass to and from it here directly (not
+            # Zenoh's local delivery: a callback thread woken a message); an external one's
             self._dev_states = bus.latest(k.state, LeverState) if self.p.device != "sim" else None
             # the run's speed factor follows the host's (the web view's speed choice, cmd/speed)
             self._speed_new: float | None = None
