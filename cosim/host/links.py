@@ -369,19 +369,12 @@ class RealtimeLink(_BusLink):
         """One state source at a time (issue 15): a second one's states are refused, counted
         and never flown, until the first one has been silent for its idle time."""
         self._state: LatestValue[LeverState] = LatestValue()
-        # the two lever streams (300 messages a simulated second) are taken on Zenoh's network
-        # thread (direct): their callbacks are short, and a callback thread woken for each
-        # message took the GIL from the exchanging thread as often
-        self._states = self.bus.on_message(
-            self.bus.keys.state, LeverState, self._on_state, direct=True
-        )
+        self._states = self.bus.on_message(self.bus.keys.state, LeverState, self._on_state)
         self._sent_wall: dict[float, float] = {}
         """Request time t_s -> perf_counter() when it was sent (the newest 1000)."""
         self._lag_s: list[float] = []
         self._scene: LatestValue[HapticScene] = LatestValue()
-        self._scenes = self.bus.on_message(
-            self.bus.keys.scene, HapticScene, self._on_scene, direct=True
-        )
+        self._scenes = self.bus.on_message(self.bus.keys.scene, HapticScene, self._on_scene)
 
     def _on_state(self, state: LeverState, key: str) -> None:
         if self.device is not None:
