@@ -183,7 +183,8 @@ class LeverNode:
         self._held_wall_s = -1.0
         self.priority = ""
         """Real time: the scheduling class the paced loop got (cosim.bus.pacing.raise_priority)."""
-        self._scene = bus.publisher(k.scene, HapticScene)
+        # not express: batched with the device's state put right after (one write, not two)
+        self._scene = bus.publisher(k.scene, HapticScene, express=False)
         self.host_watch = bus.watch("host", on_change=self._on_host)
         # before announcing this node, so the first exchange is as fast as the others
         warm_up(self.p, self._device_factory)
@@ -191,8 +192,9 @@ class LeverNode:
             device = self._device_factory()
             self.ctrl = build(self.p.spec, device)
             self._reply = bus.publisher(k.reply, LeverReply, reliable=True)
-            self._scene = bus.publisher(k.scene, HapticScene, observers_only=True)
-            self._state = bus.publisher(k.state, LeverState, observers_only=True)
+            # for observers only, put after the reply: not express (one batch for the two)
+            self._scene = bus.publisher(k.scene, HapticScene, observers_only=True, express=False)
+            self._state = bus.publisher(k.state, LeverState, observers_only=True, express=False)
             # answered on Zenoh's network thread (direct): no thread hand-off a step
             self._work = threading.Lock()
             self._requests = bus.on_message(k.step, LeverStep, self._on_request, direct=True)
@@ -202,7 +204,9 @@ class LeverNode:
         else:
             self.cues = build_cues(self.p.spec)
             self._reqs = bus.latest(k.step, LeverStep)
-            self._dev_states = bus.latest(k.state, LeverState)
+            # a simulated device's states and scenes pass to and from it here directly (not
+            # Zenoh's local delivery: a callback thread woken a message); an external one's
+            self._dev_states = bus.latest(k.state, LeverState) if self.p.device != "sim" else None
             # the run's speed factor follows the host's (the web view's speed choice, cmd/speed)
             self._speed_new: float | None = None
             self._speed_cmds = bus.on_message(k.cmd("speed"), Command, self._on_speed)
@@ -211,7 +215,11 @@ class LeverNode:
                 # the scene watchdog runs on the device's own run time: held while the host
                 # is paused, as the device is
                 self.protocol_device = ProtocolDevice(
-                    bus, sim, sim_info(sim), clock=lambda: self._device_run_s
+                    bus,
+                    sim,
+                    sim_info(sim),
+                    clock=lambda: self._device_run_s,
+                    remote_scenes_only=True,
                 )
         bus.token("lever")
 
@@ -339,7 +347,8 @@ class LeverNode:
             period1_s = self._dt_s
             cue_every = 1
         self.priority = raise_priority(realtime=self.p.rt_priority, others_rr=self.p.rt_priority)
-        self.pacer = pacer = Pacer(period1_s / self.speed)
+        # its spin at most 2 % of a period (the default tenth: 10 % of a core at x10)
+        self.pacer = pacer = Pacer(period1_s / self.speed, spin_norm=0.02)
         # slower than real time, the host's requests come further apart: the same number of
         # missed exchanges means a longer wait
         host_timeout_s = self.p.host_timeout_s / min(self.speed, 1.0)
@@ -351,8 +360,7 @@ class LeverNode:
                     speed, self._speed_new = self._speed_new, None
                     if speed != self.speed:
                         self.clock.set_speed(speed)
-                        pacer.period_s = period1_s / speed
-                        pacer.reset()
+                        pacer.set_period(period1_s / speed)
                         host_timeout_s = self.p.host_timeout_s / min(speed, 1.0)
                         self.speed_changes += 1
                         log.info("speed factor %g (cmd/speed)", speed)
@@ -434,22 +442,31 @@ class LeverNode:
         (docs/lever-protocol.md).
         """
         assert self.cues is not None
-        self._dev_states.latest()
-        dev_state = self._dev_states.last
+        if self._dev_states is not None:
+            self._dev_states.latest()
+            dev_state = self._dev_states.last
+        else:
+            dev_state = self.protocol_device.last_state
         if req is None or dev_state is None:
             if req is None and self.protocol_device is not None and self._host_alive.is_set():
                 return  # the host paused (or stalled): the simulated device holds with it
             if self.host_seen and req is None:
                 if not self._faded:
-                    self._scene.put(HapticScene(t_s=self._free_t_s))
+                    self._put_scene(HapticScene(t_s=self._free_t_s))
                     self._faded = True
                 self.free_steps += 1
             return
         scene = self.cues.scene(req.powertrain, dev_state.position_m, req.cues_on)
-        self._scene.put(scene, t_s=req.t_s)
+        self._put_scene(scene, req.t_s)
         self._free_t_s = req.t_s
         self._faded = False
         self.steps += 1
+
+    def _put_scene(self, scene: HapticScene, t_s: float | None = None) -> None:
+        """Publish a scene on lever/scene; the simulated device here takes it as sent."""
+        sent = self._scene.put(scene, t_s=t_s)
+        if self.protocol_device is not None:
+            self.protocol_device.take_scene(sent)
 
     def stats(self) -> dict[str, Any]:
         out: dict[str, Any] = {
