@@ -185,16 +185,10 @@ def test_lever_side_survives_and_counts_every_bad_payload(mode):
     with open_bus(BusConfig(run="fz", listen=(ep,))) as bus:
         k = bus.keys
         targets: dict[str, type] = {k.step: LeverStep}
-        if mode == "realtime":  # the cue logic reads lever/state and cmd/speed, the device
-            # the scene and the intent
-            targets.update(
-                {
-                    k.state: LeverState,
-                    k.scene: HapticScene,
-                    k.intent: LeverIntent,
-                    k.cmd("speed"): Command,
-                }
-            )
+        if mode == "realtime":  # the cue logic reads cmd/speed, the simulated device the
+            # scene (other sessions') and the intent; it gives its states to the cue logic
+            # directly, not on the bus (lever/state is read only with --device external)
+            targets.update({k.scene: HapticScene, k.intent: LeverIntent, k.cmd("speed"): Command})
         with lever_process(ep, "fz", "--mode", mode, "--json") as proc:
             watch = bus.watch("lever")
             assert watch.wait_alive(LEVER_UP_S)
