@@ -41,6 +41,7 @@ from typing import Any, Literal
 
 from cosim.bus import Bus
 from cosim.bus.pacing import (
+    REALTIME_SPIN_NORM,
     Pacer,
     raise_priority,
     refresh_other_threads,
@@ -347,8 +348,7 @@ class LeverNode:
             period1_s = self._dt_s
             cue_every = 1
         self.priority = raise_priority(realtime=self.p.rt_priority, others_rr=self.p.rt_priority)
-        # its spin at most 2 % of a period (the default tenth: 10 % of a core at x10)
-        self.pacer = pacer = Pacer(period1_s / self.speed, spin_norm=0.02)
+        self.pacer = pacer = Pacer(period1_s / self.speed, spin_norm=REALTIME_SPIN_NORM)
         # slower than real time, the host's requests come further apart: the same number of
         # missed exchanges means a longer wait
         host_timeout_s = self.p.host_timeout_s / min(self.speed, 1.0)

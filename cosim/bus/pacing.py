@@ -156,6 +156,11 @@ class PriorityLease:
         self._stop.set()
 
 
+REALTIME_SPIN_NORM = 0.02
+"""The real-time host's and lever's pacer spin, of a period (`Pacer(spin_norm=...)`): the
+default tenth spun 10 % of a core each at x10 (session 30's profile)."""
+
+
 class Pacer:
     """Paces a loop at `period_s` on the wall clock: sleep, then busy-wait the last `spin_s`.
 

@@ -74,7 +74,6 @@ if TYPE_CHECKING:  # the bus side is imported only when a bus mode starts (see a
     from cosim.host.control import RunControl
 
 MODES = ("in-process", "lockstep", "realtime")
-PACER_SPIN_NORM = 0.02  # the real-time pacer's spin, of a period (0.1: 10 % of a core at x10)
 
 Observer = Callable[
     [int, float, AircraftState, PowertrainState, HapticScene | None, LeverState | None], None
@@ -436,9 +435,11 @@ class _Host:
         )
         self.stats = loop.stats
         if self.mode == "realtime":
-            from cosim.bus.pacing import Pacer  # a bus mode: see the module's doc
+            from cosim.bus.pacing import REALTIME_SPIN_NORM, Pacer  # a bus mode: module doc
 
-            self.pacer = Pacer(sc.exchange_ticks / TICK_HZ / self.speed, spin_norm=PACER_SPIN_NORM)
+            self.pacer = Pacer(
+                sc.exchange_ticks / TICK_HZ / self.speed, spin_norm=REALTIME_SPIN_NORM
+            )
         return loop
 
     def run(self) -> None:
