@@ -6,6 +6,7 @@ import argparse
 import json
 
 from cosim import bus as busmod
+from cosim.bus.pacing import raise_priority, refresh_other_threads, restore_priority
 from cosim.conformance.driver import check_lever
 from cosim.conformance.rules import RULES, CheckParams
 
@@ -42,6 +43,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         "instead of 14); the report is then a selection, not a conformance verdict",
     )
     p.add_argument("--json", action="store_true", help="print the report as one JSON object")
+    p.add_argument(
+        "--no-rt",
+        action="store_true",
+        help="do not ask for the real-time scheduling class (SCHED_RR) while checking",
+    )
     p.set_defaults(func=run)
 
 
@@ -49,7 +55,18 @@ def run(args: argparse.Namespace) -> int:
     cfg = busmod.config_from_namespace(args)
     rules = RULES if args.rules is None else tuple(r.strip() for r in args.rules.split(","))
     params = CheckParams(discovery_timeout_s=args.timeout, rules=rules)
-    with busmod.open_bus(cfg) as bus:
-        report = check_lever(bus, params)
+    # the checker stamps what it receives and sends scenes on its own clock: in the real-time
+    # class (as `cosim lever`), with Zenoh's threads (started by open_bus, they inherit it), a
+    # loaded machine does not starve it into losing a device's states (flake hunt, load 13:
+    # "633 of 995 states lost" with the checker at nice 0)
+    rt = not args.no_rt and raise_priority(realtime=True) == "rr"
+    try:
+        with busmod.open_bus(cfg) as bus:
+            if rt:
+                refresh_other_threads()
+            report = check_lever(bus, params)
+    finally:
+        if rt:
+            restore_priority()
     print(json.dumps(report.to_dict(), indent=1) if args.json else report.format())
     return 0 if report.passed else EXIT_FAIL

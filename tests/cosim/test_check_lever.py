@@ -7,8 +7,6 @@ The faulty devices are the minimal example device with one deliberate fault each
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import math
 import re
@@ -18,9 +16,9 @@ from pathlib import Path
 
 import pytest
 
-from cosim.cli import main
 from cosim.conformance.rules import ALWAYS, RULES, CheckParams, bump_force_N
 from lever import faults
+from tests.hardware import as_hardware
 
 pytestmark = pytest.mark.bus
 
@@ -53,26 +51,27 @@ timeout of 60 s, its windows), so a check slowed by a loaded machine never sees 
 def check(device_cmd: list[str] | None, port: int, *extra: str) -> tuple[int, dict]:
     """Run the checker (listening on `port`) against a device started with `device_cmd`.
 
-    The checker is `cosim check-lever` run in this process (`cosim.cli.main`, the command's
-    own code: the parser, the bus, the report), the device a process of its own: a new Python
-    for the checker only repeated its start (about 0.5 s of CPU a test); its command line as a
-    process is test_an_unknown_rule_exits_2_naming_it's and test_bad_checker_option_...'s.
-    Its time is bounded by its own limits: discovery (`--timeout 60`) and at most three takes
-    of a window."""
+    Both are processes of their own: the checker `cosim check-lever`, which asks for the
+    real-time class while it checks (it stamps what it receives), the device as hardware
+    (tests/hardware.py: the CPU a device has to itself). In pytest's process at nice 0 the
+    checker lost a device's states beside the flake hunt's hogs ("633 of 995 states lost"). Its
+    time is bounded by its own limits: discovery (`--timeout 60`) and at most three takes of a
+    window; the run's deadline is a stuck checker's."""
     endpoint = f"tcp/127.0.0.1:{port}"
     cmd = [*device_cmd, "--duration", str(DEVICE_S), "--connect", endpoint] if device_cmd else []
-    dev = start(cmd) if cmd else None
-    out = io.StringIO()
+    dev = start(as_hardware(cmd)) if cmd else None
     try:
         # a device process may take seconds to start on a loaded machine: wait up to 60 s
         # (`cosim lever` took over 30 s once, flake hunt at load ~15)
         args = ["check-lever", "--listen", endpoint, "--json", "--timeout", "60", *extra]
-        with contextlib.redirect_stdout(out):
-            code = main(args)
+        r = subprocess.run(
+            [sys.executable, "-m", "cosim", *args], capture_output=True, text=True, timeout=300
+        )
     finally:
         err = stop(dev) if dev else ""
     assert "Traceback" not in err, err
-    return code, json.loads(out.getvalue())
+    assert "Traceback" not in r.stderr, r.stderr
+    return r.returncode, json.loads(r.stdout)
 
 
 STREAM = ("state_decode", "state_sequence", "state_ranges", "idle_neutral")

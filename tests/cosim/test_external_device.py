@@ -24,6 +24,7 @@ from cosim.host.recording import read_recording
 from lever.mapping import PowerLeverMap
 from tests.conftest import free_port
 from tests.cosim.busutil import LEVER_UP_S, START_S, wait_for
+from tests.hardware import as_hardware
 
 ROOT = Path(__file__).resolve().parents[2]
 DEVICE = ROOT / "docs" / "examples" / "minimal_lever_device.py"
@@ -60,8 +61,8 @@ def test_minimal_device_flies_the_external_scenario(tmp_path):
     try:
         # the device connects once the host listens (its Zenoh endpoint accepts connections)
         _until_listening(host, port)
-        device = subprocess.Popen(
-            [sys.executable, str(DEVICE), "--connect", endpoint, "--duration", "40"],
+        device = subprocess.Popen(  # a device: the CPU of its own (tests/hardware.py)
+            as_hardware([sys.executable, str(DEVICE), "--connect", endpoint, "--duration", "40"]),
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
         # a person's hand on the example device: its stand-in handle follows lever/intent

@@ -28,6 +28,7 @@ from cosim.contracts.messages import Event, HapticScene, LeverIntent, Powertrain
 from cosim.host.recording import read_recording
 from lever.mapping import PowerLeverMap
 from tests.conftest import free_port
+from tests.hardware import as_hardware
 
 ROOT = Path(__file__).resolve().parents[2]
 BAD = Path(__file__).with_name("bad_lever_device.py")
@@ -79,8 +80,11 @@ class Flight:
                 assert self.host.poll() is None, self.host.communicate()
                 assert time.monotonic() < deadline, "the host never listened"
                 time.sleep(0.05)  # polling interval: until the host listens
-        self.device = subprocess.Popen(
-            self.device_cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True
+        self.device = subprocess.Popen(  # a device: the CPU of its own (tests/hardware.py)
+            as_hardware(self.device_cmd),
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         self._hand = threading.Thread(target=self._observe, daemon=True)
         self._hand.start()
