@@ -298,7 +298,7 @@ def test_info_in_another_schema_fails_info_with_the_reason(port):
 
 @pytest.mark.parallel  # judges no timing: beside other tests in ./test (docs/testing.md)
 def test_no_device_fails_discovery_with_the_key(port):
-    rc, report = check(None, port, "--timeout", "1")
+    rc, report = check(None, port, "--timeout", "1", "--no-rt")  # and the option parses
     assert rc == 1
     assert failed(report) == {"discovery"}
     assert "flightdeck/default/alive/device" in by_name(report)["discovery"]["reason"]
