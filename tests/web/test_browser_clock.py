@@ -128,6 +128,8 @@ def paused_run(browser, tmp_path_factory):
 
 
 def test_pause_holds_the_clock_and_no_plot_blanks(paused_run):
+    """Slow: its fixture flies a real-time run at x1 with the page open, through a 10 s pause
+    (the issue's) and the flight around it."""
     r = paused_run
     # paused: the view's clock stood still for the last 8 s of the pause
     assert r["held"] - r["t_paused"] < 0.5, r
@@ -225,6 +227,8 @@ def test_x10_run_never_clears_and_the_power_plot_covers_its_window(browser):
 
 
 def test_replay_of_a_realtime_recording_draws_every_plot_and_seeks_never_blank(browser, paused_run):
+    """Slow: the replay server's start, its plots drawn in chromium, and 20 seeks each waited
+    on until the page has drawn again."""
     stop(paused_run["host"])
     port = free_port()
     proc = cosim("replay", str(paused_run["rec"]), "--port", str(port))
@@ -252,7 +256,8 @@ def test_replay_of_a_realtime_recording_draws_every_plot_and_seeks_never_blank(b
 
 def test_cosim_run_keeps_its_view_with_the_mission_summary(browser):
     """`cosim run` with its own view (not `cosim web` started apart): when the mission ends the
-    run prints its report and the view stays up (--linger) with the summary in the page."""
+    run prints its report and the view stays up (--linger) with the summary in the page.
+    Slow: a short mission flown in real time to its end, watched in chromium."""
     port = free_port()
     host = cosim(
         "run", "short", "--mode", "realtime", "--speed", "10", "--listen",

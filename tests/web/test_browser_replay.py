@@ -28,6 +28,8 @@ def recording(tmp_path_factory):
 
 
 def test_replay_timeline_moves_the_aircraft(browser, recording):
+    """Slow: a replay server started and its timeline dragged in chromium, each move waited on
+    until the 3D view has drawn the aircraft there."""
     port = free_port()
     proc = cosim("replay", str(recording), "--port", str(port))
     url = f"http://127.0.0.1:{port}"

@@ -32,6 +32,8 @@ RATINGS = {
 
 
 def test_tlx_form_in_the_same_tab_after_the_view(browser):  # noqa: F811
+    """Slow: a viser server with the view, then the NASA-TLX form, filled in and submitted in
+    chromium, each step waited on in the page."""
     import viser
 
     port = free_port()
