@@ -36,6 +36,9 @@ LEVER_OFFSET_M = (-6.0, 6.0, 1.5)
 """Where the lever is drawn, in the aircraft's heading frame: beside the left wing tip."""
 CAMERA_OFFSET_M = (-17.0, 8.0, 6.5)
 """Follow camera, in the aircraft's heading frame: behind, to the left, above."""
+SKY_RGB = ((110, 160, 220), (228, 238, 248))
+"""The sky's gradient, top to bottom: viser's background image, or in the light 3D mode the
+canvas's CSS background (web/view3d.js: the same colours)."""
 _UNSET = object()
 PANEL_RATE_HZ = 10.0
 """The figures' panels are redrawn at most this often (the pictures at 5 Hz, the map at 1 Hz):
@@ -173,7 +176,7 @@ class WebApp:
         # lights, an HDR environment) cost every frame in software WebGL (docs/web.md)
         sc.configure_default_lights(enabled=True, cast_shadow=False)
         sc.configure_environment_map(None)
-        sky = np.linspace((110, 160, 220), (228, 238, 248), 96)[:, None, :].repeat(4, axis=1)
+        sky = np.linspace(*SKY_RGB, 96)[:, None, :].repeat(4, axis=1)
         sc.set_background_image(sky.astype(np.uint8), format="png")
         rw = scene.runway_from_airfield(airfield)  # (none given: LJMB's)
         v, f = scene.runway_mesh(rw)

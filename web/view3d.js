@@ -19,6 +19,7 @@
   const RATE_HZ = +(q.get("rate3d") || 4);
   const DPR = +(q.get("dpr3d") || 0.5);
   const SHARE = +(q.get("share3d") || 0.25); // of the main thread's time, at most
+  const SKY = [[110, 160, 220], [228, 238, 248]]; // the sky's top and bottom (web/app.py SKY_RGB)
   const st = { mode: "pending", renderer: "", software: null, rate_Hz: null, dpr: null,
     share: null, gap_ms: null, cost_ms: null, requests: 0, renders: 0, why: "" };
   window.fdView3d = st;
@@ -107,6 +108,7 @@
       requestAnimationFrame(tick);
     })(document.timeline.currentTime);
     viewer.useDevSettings.set({ fixedDpr: DPR });
+    sky(viewer, three);
     st.mode = "light";
     st.rate_Hz = RATE_HZ;
     st.share = SHARE;
@@ -114,6 +116,27 @@
     note(`3D view reduced${st.software ? " (software WebGL, no GPU)" : ""}: at most ${RATE_HZ} ` +
       `frames a second (fewer when the page is busy), ${DPR}x resolution; the panels and ` +
       "plots are not. ?full3d for full.");
+  }
+
+  function sky(viewer, three) {
+    // viser draws its background image as a full-screen quad whose shader writes gl_FragDepth
+    // (for images with depth), drawn in every render even with no image (it then discards
+    // every fragment). In software WebGL that quad was half of a 3D frame's CPU (measured: ~15
+    // of ~30 ms at 0.5x, docs/web.md), so in the light mode it is hidden and the app's sky (a
+    // vertical gradient, web/app.py SKY_RGB) is the canvas's CSS background: the canvas is
+    // transparent where nothing is drawn (three.js clears to alpha 0), so the picture is the same.
+    const bg = viewer.mutable.current.backgroundMaterial;
+    let hidden = 0;
+    three.scene.traverse((o) => {
+      if (bg && o.isMesh && o.material === bg) {
+        o.visible = false;
+        hidden++;
+      }
+    });
+    const c = three.gl.domElement;
+    const [top, bottom] = SKY;
+    c.style.background = `linear-gradient(rgb(${top}), rgb(${bottom}))`;
+    st.sky_quad_hidden = hidden;
   }
 
   function setup() {

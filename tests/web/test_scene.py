@@ -1,14 +1,18 @@
 """Scene geometry: attitude against the direction-cosine formulas, closed outward meshes, lever zones."""
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
+import web
 from cosim.contracts.messages import Bump, Graininess, HapticScene, ReturnForce
 from lever.mapping import PowerLeverMap
 from web import scene
+from web.app import SKY_RGB
 
 angles = st.floats(-math.pi, math.pi, allow_nan=False)
 
@@ -129,3 +133,13 @@ def test_runway_is_read_from_the_airfield_data():
     )
     assert rw.length_m == t32.length_m and rw.width_m == t32.width_m
     assert math.isclose(rw.heading_rad, math.radians(t32.heading_true_deg))
+
+
+def test_light_mode_sky_is_the_apps_sky():
+    """The light 3D mode hides viser's background quad and draws the sky as the canvas's CSS
+    gradient (web/view3d.js): its colours must be the app's background image's (SKY_RGB)."""
+    js = (Path(web.__file__).parent / "view3d.js").read_text()
+    m = re.search(r"const SKY = \[\[(\d+), (\d+), (\d+)\], \[(\d+), (\d+), (\d+)\]\];", js)
+    assert m is not None, "view3d.js: no SKY constant"
+    got = tuple(int(x) for x in m.groups())
+    assert (got[:3], got[3:]) == SKY_RGB
