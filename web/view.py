@@ -59,8 +59,17 @@ class KeyStats:
     arrivals_wall_s: deque = field(default_factory=lambda: deque(maxlen=400))
 
     def rate_Hz(self, now_wall_s: float, window_s: float = 2.0) -> float:
-        """Messages a second over the last `window_s` of wall time."""
-        n = sum(1 for t in self.arrivals_wall_s if now_wall_s - t <= window_s)
+        """Messages a second over the last `window_s` of wall time. The arrivals older than
+        the window are dropped as it goes (each is looked at once: it ran at every frame over
+        every key's 400 arrivals, ~10 % of the view's Python at x10); when the window holds
+        more arrivals than are kept (lever/state at x10: 2000 a second), the rate is the kept
+        ones' over their span (it read 200 Hz there: 400 in 2 s)."""
+        arr = self.arrivals_wall_s
+        while arr and now_wall_s - arr[0] > window_s:
+            arr.popleft()
+        n = len(arr)
+        if n == arr.maxlen and n > 1 and arr[-1] > arr[0]:
+            return (n - 1) / (arr[-1] - arr[0])
         return n / window_s
 
 

@@ -78,6 +78,22 @@ def test_stats_count_losses_by_sequence_and_rates_by_wall_time():
     assert math.isclose(st["rate_Hz"], 5 / 2.0)
 
 
+def test_rates_drop_old_arrivals_and_read_high_rates_right():
+    """A key at 2000 messages a wall second (lever/state at x10) reads 2000 Hz, not the 200 Hz
+    of the 400 arrivals kept over the 2 s window; arrivals older than the window no longer
+    count (and are dropped)."""
+    v = View()
+    for i in range(1000):
+        v.feed("lever/state", lv(i * 0.005, 0.05, i), wall_s=10.0 + i * 0.0005)
+    st = v.stats["lever/state"]
+    assert math.isclose(st.rate_Hz(10.5), 2000.0, rel_tol=1e-6)
+    for i in range(3):  # then 3 messages over 0.2 s, the flood 5 s before
+        v.feed("lever/state", lv(10 + i * 0.1, 0.05, 1000 + i), wall_s=15.0 + i * 0.1)
+    assert math.isclose(st.rate_Hz(15.3), 3 / 2.0)
+    assert len(st.arrivals_wall_s) == 3
+    assert st.rate_Hz(20.0) == 0.0
+
+
 def test_time_going_back_does_not_clear_only_a_run_start_does():
     """At x10 a host message 1 s of sim time behind (100 ms of wall time) once wiped the plots:
     skew never clears; the host's `start` event (a reset, a new scenario) does."""
