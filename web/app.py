@@ -79,6 +79,14 @@ class FrameStats:
         return (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 2 and ts[-1] > ts[0] else 0.0
 
 
+def _camera_known(client: Any) -> bool:
+    """True once the tab has reported its camera (viser 1.1.1 asserts on an unset one)."""
+    try:
+        return client.camera.update_timestamp > 0.0
+    except AssertionError:
+        return False
+
+
 def _heading_R(heading_rad: float) -> np.ndarray:
     yaw = math.pi / 2 - heading_rad
     c, s = math.cos(yaw), math.sin(yaw)
@@ -136,6 +144,8 @@ class WebApp:
         self._prop_angle = 0.0
         self._failed = 0
         self._keys: dict[str, Any] = {}
+        self._followed: set[int] = set()
+        """The tabs whose camera the follow camera has placed (`_follow`)."""
         self.server = viser.ViserServer(host=host, port=port, label=title, verbose=False)
         self.viser = ViserLoop(self.server)
         """Every viser call goes through it, onto viser's event loop (web/viser_loop.py)."""
@@ -315,8 +325,11 @@ class WebApp:
             self.viser.post(self._follow, client, snap)
 
     def _follow(self, client: viser.ClientHandle, snap: Snapshot) -> None:
+        """Put `client`'s camera behind the aircraft, once the tab has reported its camera:
+        before that viser 1.1.1's camera setters fail (its camera state is unset), and a tab
+        that connected to a paused replay stayed at the initial camera (seen once)."""
         ac = snap.aircraft
-        if ac is None:
+        if ac is None or not _camera_known(client):
             return
         R = _heading_R(ac.heading_rad)
         p = np.array([ac.east_m, ac.north_m, ac.up_m])
@@ -324,6 +337,7 @@ class WebApp:
             client.camera.up_direction = (0.0, 0.0, 1.0)
             client.camera.position = p + R @ np.array(CAMERA_OFFSET_M)
             client.camera.look_at = p + R @ np.array((0.0, -2.5, -1.0))
+        self._followed.add(client.client_id)
 
     # ---- frames --------------------------------------------------------------------------------
 
@@ -455,13 +469,13 @@ class WebApp:
             return
         with self.server.atomic():
             self._render_scene(snap)
-            if (
-                self.follow.value
-                and snap.aircraft is not None
-                and self._changed("cam", id(snap.aircraft))
-            ):
-                for client in self.server.get_clients().values():
-                    self._follow(client, snap)
+            if self.follow.value and snap.aircraft is not None:
+                fresh = self._changed("cam", id(snap.aircraft))
+                clients = self.server.get_clients()
+                self._followed &= set(clients)
+                for cid, client in clients.items():
+                    if fresh or cid not in self._followed:  # a new tab: once it can be
+                        self._follow(client, snap)
 
     def _show_run_settings(self, snap: Snapshot) -> None:
         """The dropdowns show the run's real speed and scenario (set from the host's events or

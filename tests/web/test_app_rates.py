@@ -3,10 +3,12 @@ within the 25 Hz frames, the rate kept on average (no drift, no rounding to a fr
 
 from __future__ import annotations
 
+import contextlib
 from types import SimpleNamespace
 
 import pytest
 
+from tests.web.test_view import ac
 from web.app import PANEL_RATE_HZ, WebApp
 
 
@@ -29,3 +31,42 @@ def test_a_late_frame_does_not_make_it_catch_up():
     assert WebApp._due(app, "x", 10.0, 0.0)  # type: ignore[arg-type]
     assert WebApp._due(app, "x", 10.0, 5.0)  # type: ignore[arg-type]  # 5 s stall: one update
     assert not WebApp._due(app, "x", 10.0, 5.04)  # type: ignore[arg-type]
+
+
+class _Camera:
+    """viser 1.1.1's camera handle as far as the follow camera uses it: `update_timestamp`
+    asserts until the tab has reported its camera."""
+
+    def __init__(self, known: bool) -> None:
+        self.known = known
+        self.position = self.look_at = self.up_direction = None
+
+    @property
+    def update_timestamp(self) -> float:
+        assert self.known
+        return 1.0
+
+
+class _Client:
+    def __init__(self, cid: int, known: bool) -> None:
+        self.client_id = cid
+        self.camera = _Camera(known)
+
+    def atomic(self):
+        return contextlib.nullcontext()
+
+
+def test_follow_camera_waits_for_a_tab_to_report_its_camera():
+    """A tab that has not reported its camera yet is not followed (viser's setters would
+    fail) and is not marked placed, so a later frame places it (a new tab on a paused replay
+    once stayed at the initial camera); a tab with a camera is placed behind the aircraft."""
+    app = SimpleNamespace(_followed=set())
+    snap = SimpleNamespace(aircraft=ac(1.0, 500.0))
+    early, ready = _Client(1, False), _Client(2, True)
+    WebApp._follow(app, early, snap)  # type: ignore[arg-type]
+    WebApp._follow(app, ready, snap)  # type: ignore[arg-type]
+    assert early.camera.position is None and app._followed == {2}
+    assert ready.camera.position is not None and ready.camera.position[0] > 500.0 - 30.0
+    early.camera.known = True
+    WebApp._follow(app, early, snap)  # type: ignore[arg-type]
+    assert app._followed == {1, 2} and early.camera.position is not None
