@@ -144,8 +144,6 @@ class WebApp:
         self._prop_angle = 0.0
         self._failed = 0
         self._keys: dict[str, Any] = {}
-        self._followed: set[int] = set()
-        """The tabs whose camera the follow camera has placed (`_follow`)."""
         self.server = viser.ViserServer(host=host, port=port, label=title, verbose=False)
         self.viser = ViserLoop(self.server)
         """Every viser call goes through it, onto viser's event loop (web/viser_loop.py)."""
@@ -326,8 +324,8 @@ class WebApp:
 
     def _follow(self, client: viser.ClientHandle, snap: Snapshot) -> None:
         """Put `client`'s camera behind the aircraft, once the tab has reported its camera:
-        before that viser 1.1.1's camera setters fail (its camera state is unset), and a tab
-        that connected to a paused replay stayed at the initial camera (seen once)."""
+        before that viser 1.1.1's camera setters fail (its camera state is unset); a tab that
+        connected to a paused replay stayed at the initial camera (seen 2 times in 6)."""
         ac = snap.aircraft
         if ac is None or not _camera_known(client):
             return
@@ -337,7 +335,6 @@ class WebApp:
             client.camera.up_direction = (0.0, 0.0, 1.0)
             client.camera.position = p + R @ np.array(CAMERA_OFFSET_M)
             client.camera.look_at = p + R @ np.array((0.0, -2.5, -1.0))
-        self._followed.add(client.client_id)
 
     # ---- frames --------------------------------------------------------------------------------
 
@@ -470,12 +467,11 @@ class WebApp:
         with self.server.atomic():
             self._render_scene(snap)
             if self.follow.value and snap.aircraft is not None:
-                fresh = self._changed("cam", id(snap.aircraft))
-                clients = self.server.get_clients()
-                self._followed &= set(clients)
-                for cid, client in clients.items():
-                    if fresh or cid not in self._followed:  # a new tab: once it can be
-                        self._follow(client, snap)
+                # every tab at every scene frame, not only when the aircraft moved: viser's
+                # setters send nothing when the tab's reported camera is already there, and a
+                # tab that missed its placement (a paused replay) gets it at the next frame
+                for client in self.server.get_clients().values():
+                    self._follow(client, snap)
 
     def _show_run_settings(self, snap: Snapshot) -> None:
         """The dropdowns show the run's real speed and scenario (set from the host's events or

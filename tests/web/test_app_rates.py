@@ -57,16 +57,15 @@ class _Client:
 
 
 def test_follow_camera_waits_for_a_tab_to_report_its_camera():
-    """A tab that has not reported its camera yet is not followed (viser's setters would
-    fail) and is not marked placed, so a later frame places it (a new tab on a paused replay
-    once stayed at the initial camera); a tab with a camera is placed behind the aircraft."""
-    app = SimpleNamespace(_followed=set())
+    """A tab that has not reported its camera yet is left alone (viser's setters would fail)
+    and placed by a later call (every scene frame calls it: a new tab on a paused replay once
+    stayed at the initial camera); a tab with a camera is placed behind the aircraft."""
     snap = SimpleNamespace(aircraft=ac(1.0, 500.0))
     early, ready = _Client(1, False), _Client(2, True)
-    WebApp._follow(app, early, snap)  # type: ignore[arg-type]
-    WebApp._follow(app, ready, snap)  # type: ignore[arg-type]
-    assert early.camera.position is None and app._followed == {2}
-    assert ready.camera.position is not None and ready.camera.position[0] > 500.0 - 30.0
+    WebApp._follow(None, early, snap)  # type: ignore[arg-type]
+    WebApp._follow(None, ready, snap)  # type: ignore[arg-type]
+    assert early.camera.position is None
+    assert ready.camera.position is not None and 470.0 < ready.camera.position[0] < 500.0
     early.camera.known = True
-    WebApp._follow(app, early, snap)  # type: ignore[arg-type]
-    assert app._followed == {1, 2} and early.camera.position is not None
+    WebApp._follow(None, early, snap)  # type: ignore[arg-type]
+    assert early.camera.position is not None
