@@ -36,6 +36,9 @@ LEVER_OFFSET_M = (-6.0, 6.0, 1.5)
 """Where the lever is drawn, in the aircraft's heading frame: beside the left wing tip."""
 CAMERA_OFFSET_M = (-17.0, 8.0, 6.5)
 """Follow camera, in the aircraft's heading frame: behind, to the left, above."""
+SKY_RGB = ((110, 160, 220), (228, 238, 248))
+"""The sky's gradient, top to bottom: viser's background image, or in the light 3D mode the
+canvas's CSS background (web/view3d.js: the same colours)."""
 _UNSET = object()
 PANEL_RATE_HZ = 10.0
 """The figures' panels are redrawn at most this often (the pictures at 5 Hz, the map at 1 Hz):
@@ -74,6 +77,14 @@ class FrameStats:
     def rate_Hz(self) -> float:
         ts = self.frame_times_s[-50:]
         return (len(ts) - 1) / (ts[-1] - ts[0]) if len(ts) > 2 and ts[-1] > ts[0] else 0.0
+
+
+def _camera_known(client: Any) -> bool:
+    """True once the tab has reported its camera (viser 1.1.1 asserts on an unset one)."""
+    try:
+        return client.camera.update_timestamp > 0.0
+    except AssertionError:
+        return False
 
 
 def _heading_R(heading_rad: float) -> np.ndarray:
@@ -173,7 +184,7 @@ class WebApp:
         # lights, an HDR environment) cost every frame in software WebGL (docs/web.md)
         sc.configure_default_lights(enabled=True, cast_shadow=False)
         sc.configure_environment_map(None)
-        sky = np.linspace((110, 160, 220), (228, 238, 248), 96)[:, None, :].repeat(4, axis=1)
+        sky = np.linspace(*SKY_RGB, 96)[:, None, :].repeat(4, axis=1)
         sc.set_background_image(sky.astype(np.uint8), format="png")
         rw = scene.runway_from_airfield(airfield)  # (none given: LJMB's)
         v, f = scene.runway_mesh(rw)
@@ -312,8 +323,11 @@ class WebApp:
             self.viser.post(self._follow, client, snap)
 
     def _follow(self, client: viser.ClientHandle, snap: Snapshot) -> None:
+        """Put `client`'s camera behind the aircraft, once the tab has reported its camera:
+        before that viser 1.1.1's camera setters fail (its camera state is unset); a tab that
+        connected to a paused replay stayed at the initial camera (seen 2 times in 6)."""
         ac = snap.aircraft
-        if ac is None:
+        if ac is None or not _camera_known(client):
             return
         R = _heading_R(ac.heading_rad)
         p = np.array([ac.east_m, ac.north_m, ac.up_m])
@@ -452,11 +466,10 @@ class WebApp:
             return
         with self.server.atomic():
             self._render_scene(snap)
-            if (
-                self.follow.value
-                and snap.aircraft is not None
-                and self._changed("cam", id(snap.aircraft))
-            ):
+            if self.follow.value and snap.aircraft is not None:
+                # every tab at every scene frame, not only when the aircraft moved: viser's
+                # setters send nothing when the tab's reported camera is already there, and a
+                # tab that missed its placement (a paused replay) gets it at the next frame
                 for client in self.server.get_clients().values():
                     self._follow(client, snap)
 
