@@ -173,6 +173,8 @@ def live(browser):
 
 
 def test_page_loads_and_values_update_in_two_tabs(live):
+    """Slow: the first test on the module's live run: it waits for the run to start and both
+    tabs to show its first values (7 s idle; 32 s under another engineer's benchmark)."""
     _, pages, _ = live
     first = [
         wait_for(p, lambda v: v["sim-time"] and v["soc"], 60, "the first values") for p in pages
@@ -245,6 +247,8 @@ def test_virtual_lever_changes_the_power_demand(live):
 
 
 def test_failure_click_reaches_the_host_and_the_screenshot(live):
+    """Slow: a click waited on until the host's event comes back to the page, then a
+    screenshot of the whole page."""
     _, pages, _ = live
     page = pages[0]
     page.bring_to_front()
