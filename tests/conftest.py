@@ -48,28 +48,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
         metavar="N",
         help="run every selected test N times, as [repK] (scripts/flake-hunt uses it)",
     )
-    parser.addoption(
-        "--lanes",
-        action="store_true",
-        help="xdist: two lanes, the browser tests with the quiet ones beside them "
-        "(BROWSER_LANE) on one worker, every other test on the other (./test's phase 2)",
-    )
     timing.addoption(parser)
-
-
-BROWSER_LANE = ("tests/cosim/test_check_lever.py", "tests/web/test_viser_threads.py")
-"""The files that run in the browser tests' lane in `--lanes` (./test's phase 2), beside no
-other browser test: the conformance checks, which wait and take little CPU (CPU/wall 0.14,
-`--times`) and whose timing-critical processes run in the real-time class (the checker, and
-the devices as hardware: tests/hardware.py), so that neither the browser nor they starve the
-other; and viser driven from many threads (CPU/wall 1.4), kept out of the other lane's way.
-Two chromiums at once starved each other (docs/testing.md, "Phases")."""
-
-
-def _lane(item: pytest.Item) -> str:
-    if item.get_closest_marker("browser") or item.nodeid.startswith(BROWSER_LANE):
-        return "lane-browser"
-    return "lane-realtime"
 
 
 def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
@@ -96,10 +75,6 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             f"{both[0]}: marked both parallel and browser; browser tests run serially "
             "(docs/testing.md, Phases)"
         )
-    if config.getoption("lanes"):
-        for item in items:  # a lane holds whole files: a shared fixture stays on one worker
-            item.add_marker(pytest.mark.xdist_group(_lane(item)))
-        return
     for item in items:
         info = getattr(item, "_fixtureinfo", None)
         if info is None:
