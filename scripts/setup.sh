@@ -22,16 +22,16 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ]; then
     echo "setup: installing failed; the whole log is in $log" >&2
     exit 1
   fi
+  echo "$want" >"$stamp"
   # the compiled kernels are part of the build: numba compiles the lever's 10 kHz kernel and
-  # the powertrain's step once (~20 s) into their caches beside the sources, so no first run
-  # or test pays it (a kernel edited later is compiled again on first use)
+  # the powertrain's step once into their caches beside the sources, so no first run or test
+  # pays it (a kernel edited later is compiled again on first use). A failed compile is not a
+  # failed install: it is said, and the kernels compile on first use (the tests show why)
   echo "setup: compiling the lever's and the powertrain's kernels (numba, once)" >&2
   if ! "$venv/bin/python" -c "import powertrain.kernel
 from lever.node import NodeParams, warm_up
 warm_up(NodeParams())" >>"$log" 2>&1; then
     tail -n 30 "$log" >&2
-    echo "setup: compiling the kernels failed; the whole log is in $log" >&2
-    exit 1
+    echo "setup: warning: compiling the kernels failed (the log is in $log); they compile on first use" >&2
   fi
-  echo "$want" >"$stamp"
 fi

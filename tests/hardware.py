@@ -11,8 +11,9 @@ whenever it is ready, ahead of every ordinary process. Where the class is refuse
 privilege, no `chrt`) the command runs unchanged.
 
 What a test judges of the device (its rate, its fade, what it renders) is then the device's
-doing; the product's own real-time processes (`cosim lever`, the host's loop, the reference
-protocol device, `cosim check-lever`) ask for the class themselves.
+doing. Only the example device and its faulty copies are wrapped: the product's own real-time
+processes (`cosim lever`, the host's loop, the reference protocol device, `cosim check-lever`)
+ask for the class themselves, for their loops only, and are started as they are.
 """
 
 from __future__ import annotations
@@ -21,8 +22,7 @@ import functools
 import shutil
 import subprocess
 
-RR_PRIORITY = 10
-"""The priority of `cosim lever`'s loop (cosim.bus.pacing.raise_priority)."""
+from cosim.bus.pacing import RR_PRIORITY
 
 
 @functools.cache

@@ -9,8 +9,15 @@ import contextlib
 import os
 import threading
 import time
+from collections.abc import Iterator
 
 import numpy as np
+
+RR_PRIORITY = 10
+"""The SCHED_RR priority of a real-time loop's thread (`cosim lever`'s, the host's exchange,
+the reference device's, `cosim check-lever`'s)."""
+RR_OTHERS_PRIORITY = 5
+"""The SCHED_RR priority of the other threads of such a process (Zenoh's), below its loop."""
 
 _RR_THREADS: set[int] = set()
 """Threads raise_priority put in SCHED_RR (a Pacer demotes its thread if the loop saturates)."""
@@ -49,7 +56,7 @@ def _nice_other_threads(niceness: int, rr: bool = False) -> None:
                 continue
             with contextlib.suppress(OSError):
                 if rr:
-                    os.sched_setscheduler(int(tid), os.SCHED_RR, os.sched_param(5))
+                    os.sched_setscheduler(int(tid), os.SCHED_RR, os.sched_param(RR_OTHERS_PRIORITY))
                 else:
                     os.setpriority(os.PRIO_PROCESS, int(tid), niceness)
     except (OSError, AttributeError, ValueError):
@@ -60,7 +67,7 @@ def raise_priority(niceness: int = -5, realtime: bool = False, others_rr: bool =
     """Ask the OS to schedule this thread ahead of ordinary ones; returns what was granted
     ("rr", "nice" or ""). `restore_priority()` undoes it (the links do so on close).
 
-    realtime=True asks for the round-robin real-time class (SCHED_RR, priority 10) for the
+    realtime=True asks for the round-robin real-time class (SCHED_RR, RR_PRIORITY) for the
     calling thread, for a paced loop whose work a period is small (the lever node: a cue step
     and a device step, ~50 us, plus a spin of at most a tenth of the period): such a thread
     runs before every ordinary one, and Linux's real-time throttling still leaves 5 % of each
@@ -80,7 +87,7 @@ def raise_priority(niceness: int = -5, realtime: bool = False, others_rr: bool =
     if realtime:
         _nice_other_threads(niceness, rr=others_rr)
         try:
-            os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(10))
+            os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(RR_PRIORITY))
             _RR_THREADS.add(tid)
             return "rr"
         except (OSError, AttributeError):
@@ -98,6 +105,53 @@ def restore_priority() -> None:
     _RR_THREADS.discard(threading.get_ident())
     if saved is not None:
         _set_ordinary(saved[1])
+
+
+def _thread_ids() -> list[int]:
+    try:
+        return [int(t) for t in os.listdir("/proc/self/task")]
+    except (OSError, ValueError):
+        return []
+
+
+def _thread_class(tid: int) -> tuple[int, int, int] | None:
+    """(policy, real-time priority, niceness) of thread `tid`, None if unreadable."""
+    try:
+        policy = os.sched_getscheduler(tid)
+        return policy, os.sched_getparam(tid).sched_priority, os.getpriority(os.PRIO_PROCESS, tid)
+    except (OSError, AttributeError):
+        return None
+
+
+def _set_thread_class(tid: int, cls: tuple[int, int, int]) -> None:
+    policy, priority, nice = cls
+    with contextlib.suppress(OSError, AttributeError):
+        os.sched_setscheduler(tid, policy, os.sched_param(priority))
+    with contextlib.suppress(OSError, AttributeError):
+        os.setpriority(os.PRIO_PROCESS, tid, nice)
+
+
+@contextlib.contextmanager
+def realtime_scope(enabled: bool = True) -> Iterator[str]:
+    """A bounded real-time job (`cosim check-lever`): the calling thread in SCHED_RR, and the
+    process's other threads, those it has and those started meanwhile (Zenoh's), below it; on
+    exit every thread is put back in the class and niceness it had before, a thread started
+    meanwhile in the calling thread's. Yields what was granted ("rr", "nice" or "", see
+    raise_priority); `enabled=False` asks for nothing and changes nothing."""
+    if not enabled:
+        yield ""
+        return
+    before = {tid: c for tid in _thread_ids() if (c := _thread_class(tid)) is not None}
+    me = threading.get_native_id()
+    mine = before.get(me, (os.SCHED_OTHER, 0, 0))
+    granted = raise_priority(realtime=True, others_rr=True)
+    try:
+        yield granted
+    finally:
+        _SAVED.pop(threading.get_ident(), None)
+        _RR_THREADS.discard(threading.get_ident())
+        for tid in _thread_ids():
+            _set_thread_class(tid, before.get(tid, mine))
 
 
 class PriorityLease:

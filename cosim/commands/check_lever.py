@@ -6,7 +6,7 @@ import argparse
 import json
 
 from cosim import bus as busmod
-from cosim.bus.pacing import raise_priority, refresh_other_threads, restore_priority
+from cosim.bus.pacing import realtime_scope, refresh_other_threads
 from cosim.conformance.driver import check_lever
 from cosim.conformance.rules import RULES, CheckParams
 
@@ -56,17 +56,12 @@ def run(args: argparse.Namespace) -> int:
     rules = RULES if args.rules is None else tuple(r.strip() for r in args.rules.split(","))
     params = CheckParams(discovery_timeout_s=args.timeout, rules=rules)
     # the checker stamps what it receives and sends scenes on its own clock: in the real-time
-    # class (as `cosim lever`), with Zenoh's threads (started by open_bus, they inherit it), a
-    # loaded machine does not starve it into losing a device's states (flake hunt, load 13:
-    # "633 of 995 states lost" with the checker at nice 0)
-    rt = not args.no_rt and raise_priority(realtime=True) == "rr"
-    try:
-        with busmod.open_bus(cfg) as bus:
-            if rt:
-                refresh_other_threads()
-            report = check_lever(bus, params)
-    finally:
-        if rt:
-            restore_priority()
+    # class (as `cosim lever`), with Zenoh's threads below it, a loaded machine does not starve
+    # it into losing a device's states (flake hunt, load 13: "633 of 995 states lost" with the
+    # checker at nice 0); every thread is back in its class when the check ends
+    with realtime_scope(enabled=not args.no_rt) as granted, busmod.open_bus(cfg) as bus:
+        if granted == "rr":
+            refresh_other_threads()  # Zenoh's threads, started by open_bus, below the loop
+        report = check_lever(bus, params)
     print(json.dumps(report.to_dict(), indent=1) if args.json else report.format())
     return 0 if report.passed else EXIT_FAIL

@@ -7,11 +7,15 @@ The faulty devices are the minimal example device with one deliberate fault each
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
 import re
 import subprocess
 import sys
+import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -48,18 +52,21 @@ timeout of 60 s, its windows), so a check slowed by a loaded machine never sees 
 (30 s did, at load 14); the test stops the device once the checker is done."""
 
 
-def check(device_cmd: list[str] | None, port: int, *extra: str) -> tuple[int, dict]:
+def check(
+    device_cmd: list[str] | None, port: int, *extra: str, hardware: bool = True
+) -> tuple[int, dict]:
     """Run the checker (listening on `port`) against a device started with `device_cmd`.
 
     Both are processes of their own: the checker `cosim check-lever`, which asks for the
     real-time class while it checks (it stamps what it receives), the device as hardware
-    (tests/hardware.py: the CPU a device has to itself). In pytest's process at nice 0 the
+    (tests/hardware.py: the CPU a device has to itself); `hardware=False` for the project's own
+    real-time programs, which ask for that class themselves, for their loops only. In pytest's process at nice 0 the
     checker lost a device's states beside the flake hunt's hogs ("633 of 995 states lost"). Its
     time is bounded by its own limits: discovery (`--timeout 60`) and at most three takes of a
     window; the run's deadline is a stuck checker's."""
     endpoint = f"tcp/127.0.0.1:{port}"
     cmd = [*device_cmd, "--duration", str(DEVICE_S), "--connect", endpoint] if device_cmd else []
-    dev = start(as_hardware(cmd)) if cmd else None
+    dev = start(as_hardware(cmd) if hardware else cmd) if cmd else None
     try:
         # a device process may take seconds to start on a loaded machine: wait up to 60 s
         # (`cosim lever` took over 30 s once, flake hunt at load ~15)
@@ -71,6 +78,7 @@ def check(device_cmd: list[str] | None, port: int, *extra: str) -> tuple[int, di
         err = stop(dev) if dev else ""
     assert "Traceback" not in err, err
     assert "Traceback" not in r.stderr, r.stderr
+    assert r.stdout.strip(), (r.returncode, r.stderr)  # a checker that died says why
     return r.returncode, json.loads(r.stdout)
 
 
@@ -170,7 +178,7 @@ def test_reference_sim_device_is_conformant(port, cmd):
     """Slow: the whole check (~10 s of windows in real time) with a device and a checker process."""
     # the simulated lever (SimLever, 10 kHz kernel) behind the protocol adapter, own process:
     # alone, and as `cosim lever` runs it (no host here, so its cue logic sends no scenes)
-    rc, report = check([sys.executable, *cmd], port)
+    rc, report = check([sys.executable, *cmd], port, hardware=False)
     assert failed(report) == set(), reasons(report)
     assert rc == 0
     assert report["info"]["kind"] == "sim"
@@ -350,3 +358,44 @@ def test_a_second_scene_sender_on_the_run_fails_one_scene_sender(port):
     r = by_name(report)["one_scene_sender"]
     assert "from another sender on flightdeck/default/lever/scene" in r["reason"]
     assert "allowed: 0" in r["reason"] and r["figures"]["foreign_scenes"] > 20
+
+
+def _classes() -> dict[int, tuple[int, int, int]]:
+    """Thread id -> (policy, real-time priority, niceness) of every thread of this process."""
+    out = {}
+    for tid in map(int, os.listdir("/proc/self/task")):
+        try:
+            cls = os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority
+            out[tid] = (*cls, os.getpriority(os.PRIO_PROCESS, tid))
+        except OSError:  # a thread that ended meanwhile
+            pass
+    return out
+
+
+@pytest.mark.parallel  # judges no timing
+@pytest.mark.parametrize("no_rt", [False, True], ids=["rt", "no_rt"])
+def test_check_lever_puts_every_thread_back_and_no_rt_asks_nothing(port, no_rt, capsys):
+    """Called in process (cosim.cli.main), the checker leaves its caller's threads as it found
+    them, Zenoh's included; with --no-rt none of them leaves the ordinary class meanwhile."""
+    from cosim.cli import main
+
+    before = _classes()
+    out: dict = {}
+    argv = ["check-lever", "--listen", f"tcp/127.0.0.1:{port}", "--timeout", "1.5", "--json"]
+    th = threading.Thread(target=lambda: out.setdefault("rc", main(argv + ["--no-rt"] * no_rt)))
+    th.start()
+    seen: set[int] = set()
+    while th.is_alive():  # the checker's thread waits 1.5 s for a device that never comes
+        with contextlib.suppress(OSError):
+            seen.add(os.sched_getscheduler(th.native_id))
+        time.sleep(0.02)  # polling interval
+    th.join()
+    assert out["rc"] == 1 and "no liveliness token" in capsys.readouterr().out
+    if no_rt:
+        assert seen == {os.SCHED_OTHER}
+    elif os.SCHED_RR not in seen:
+        pytest.skip("SCHED_RR not allowed here: nothing to put back")
+    after = _classes()
+    caller = before[threading.get_native_id()]
+    for tid, cls in after.items():
+        assert cls == before.get(tid, caller), (tid, cls)
