@@ -44,23 +44,30 @@ def refresh_other_threads(niceness: int = -5, rr: bool = True) -> None:
     _nice_other_threads(niceness, rr)
 
 
+def _native_threads() -> list[int]:
+    """The process's threads that Python's `threading` did not start (Zenoh's runtime: app-0,
+    net-0, rx-0, ...): the program's own Python threads (a test's, a view's) are never moved."""
+    python = {
+        t.native_id
+        for t in threading.enumerate()
+        if not isinstance(t, threading._DummyThread)  # a native thread that called into Python
+    }
+    return [tid for tid in _thread_ids() if tid not in python]
+
+
 def _nice_other_threads(niceness: int, rr: bool = False) -> None:
-    """Give the process's other threads (Zenoh's I/O and dispatch threads, which deliver the
+    """Give the process's native threads (Zenoh's I/O and dispatch threads, which deliver the
     messages a real-time loop waits for) a higher CFS weight too (Linux: nice is per thread);
-    rr=True puts them in SCHED_RR below the loop (priority 5): a Zenoh thread preempted while
-    it holds the GIL would otherwise stall the real-time loop behind it."""
-    try:
-        me = threading.get_native_id()
-        for tid in os.listdir("/proc/self/task"):
-            if int(tid) == me:
-                continue
-            with contextlib.suppress(OSError):
-                if rr:
-                    os.sched_setscheduler(int(tid), os.SCHED_RR, os.sched_param(RR_OTHERS_PRIORITY))
-                else:
-                    os.setpriority(os.PRIO_PROCESS, int(tid), niceness)
-    except (OSError, AttributeError, ValueError):
-        pass
+    rr=True puts them in SCHED_RR below the loop (RR_OTHERS_PRIORITY): a Zenoh thread
+    preempted while it holds the GIL would otherwise stall the real-time loop behind it. The
+    program's other Python threads keep their class: in SCHED_RR, every process they start
+    would inherit it (a test's pytest process moved so started its later runs in SCHED_RR)."""
+    for tid in _native_threads():
+        with contextlib.suppress(OSError, AttributeError):
+            if rr:
+                os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(RR_OTHERS_PRIORITY))
+            else:
+                os.setpriority(os.PRIO_PROCESS, tid, niceness)
 
 
 def raise_priority(niceness: int = -5, realtime: bool = False, others_rr: bool = False) -> str:
@@ -134,24 +141,35 @@ def _set_thread_class(tid: int, cls: tuple[int, int, int]) -> None:
 @contextlib.contextmanager
 def realtime_scope(enabled: bool = True) -> Iterator[str]:
     """A bounded real-time job (`cosim check-lever`): the calling thread in SCHED_RR, and the
-    process's other threads, those it has and those started meanwhile (Zenoh's), below it; on
+    process's native threads (Zenoh's, those it has and those it starts meanwhile) below it; on
     exit every thread is put back in the class and niceness it had before, a thread started
     meanwhile in the calling thread's. Yields what was granted ("rr", "nice" or "", see
     raise_priority); `enabled=False` asks for nothing and changes nothing."""
     if not enabled:
         yield ""
         return
+    ident, me = threading.get_ident(), threading.get_native_id()
+    saved, was_rr = _SAVED.pop(ident, None), ident in _RR_THREADS  # a caller's own raise
     before = {tid: c for tid in _thread_ids() if (c := _thread_class(tid)) is not None}
-    me = threading.get_native_id()
     mine = before.get(me, (os.SCHED_OTHER, 0, 0))
     granted = raise_priority(realtime=True, others_rr=True)
     try:
         yield granted
     finally:
-        _SAVED.pop(threading.get_ident(), None)
-        _RR_THREADS.discard(threading.get_ident())
-        for tid in _thread_ids():
-            _set_thread_class(tid, before.get(tid, mine))
+        _SAVED.pop(ident, None)
+        _RR_THREADS.discard(ident)
+        if saved is not None:
+            _SAVED[ident] = saved
+        if was_rr:
+            _RR_THREADS.add(ident)
+        done: set[int] = set()
+        for _ in range(5):  # again for threads started meanwhile by a thread not yet put back
+            todo = [tid for tid in _thread_ids() if tid not in done]
+            if not todo:
+                break
+            for tid in todo:
+                _set_thread_class(tid, before.get(tid, mine))
+                done.add(tid)
 
 
 class PriorityLease:

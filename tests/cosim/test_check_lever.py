@@ -7,15 +7,12 @@ The faulty devices are the minimal example device with one deliberate fault each
 
 from __future__ import annotations
 
-import contextlib
 import json
 import math
 import os
 import re
 import subprocess
 import sys
-import threading
-import time
 from pathlib import Path
 
 import pytest
@@ -360,42 +357,57 @@ def test_a_second_scene_sender_on_the_run_fails_one_scene_sender(port):
     assert "allowed: 0" in r["reason"] and r["figures"]["foreign_scenes"] > 20
 
 
-def _classes() -> dict[int, tuple[int, int, int]]:
-    """Thread id -> (policy, real-time priority, niceness) of every thread of this process."""
+_SCOPE_PROBE = """
+import contextlib, json, os, sys, threading, time
+from cosim.bus import pacing
+from cosim.cli import main
+
+def classes():
     out = {}
     for tid in map(int, os.listdir("/proc/self/task")):
-        try:
+        with contextlib.suppress(OSError):  # a thread that ended meanwhile
             cls = os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority
             out[tid] = (*cls, os.getpriority(os.PRIO_PROCESS, tid))
-        except OSError:  # a thread that ended meanwhile
-            pass
     return out
+
+port, how = sys.argv[1], sys.argv[2]
+if how == "nice":  # a priority no kernel grants: the nice fallback
+    pacing.RR_PRIORITY = pacing.RR_OTHERS_PRIORITY = 1000
+argv = ["check-lever", "--listen", f"tcp/127.0.0.1:{port}", "--timeout", "1.5", "--json"]
+argv += ["--no-rt"] if how == "no_rt" else []
+before, seen, out = classes(), set(), {}
+th = threading.Thread(target=lambda: out.setdefault("rc", main(argv)))
+th.start()
+while th.is_alive():  # the checker waits 1.5 s for a device that never comes
+    for tid, cls in classes().items():
+        seen.add((tid == th.native_id, *cls))
+    time.sleep(0.02)  # polling interval
+th.join()
+print(json.dumps({"rc": out["rc"], "caller": before[threading.get_native_id()],
+    "seen": sorted(seen), "changed": [[t, c, before.get(t)] for t, c in classes().items()
+    if c != tuple(before.get(t, before[threading.get_native_id()]))]}))
+"""
 
 
 @pytest.mark.parallel  # judges no timing
-@pytest.mark.parametrize("no_rt", [False, True], ids=["rt", "no_rt"])
-def test_check_lever_puts_every_thread_back_and_no_rt_asks_nothing(port, no_rt, capsys):
-    """Called in process (cosim.cli.main), the checker leaves its caller's threads as it found
-    them, Zenoh's included; with --no-rt none of them leaves the ordinary class meanwhile."""
-    from cosim.cli import main
-
-    before = _classes()
-    out: dict = {}
-    argv = ["check-lever", "--listen", f"tcp/127.0.0.1:{port}", "--timeout", "1.5", "--json"]
-    th = threading.Thread(target=lambda: out.setdefault("rc", main(argv + ["--no-rt"] * no_rt)))
-    th.start()
-    seen: set[int] = set()
-    while th.is_alive():  # the checker's thread waits 1.5 s for a device that never comes
-        with contextlib.suppress(OSError):
-            seen.add(os.sched_getscheduler(th.native_id))
-        time.sleep(0.02)  # polling interval
-    th.join()
-    assert out["rc"] == 1 and "no liveliness token" in capsys.readouterr().out
-    if no_rt:
-        assert seen == {os.SCHED_OTHER}
-    elif os.SCHED_RR not in seen:
-        pytest.skip("SCHED_RR not allowed here: nothing to put back")
-    after = _classes()
-    caller = before[threading.get_native_id()]
-    for tid, cls in after.items():
-        assert cls == before.get(tid, caller), (tid, cls)
+@pytest.mark.parametrize("how", ["rt", "nice", "no_rt"])
+def test_check_lever_puts_every_thread_back_and_no_rt_asks_nothing(port, how):
+    """The checker called in a program (cosim.cli.main, in a thread of a fresh process) leaves
+    every thread of it as it found it, Zenoh's included, whether it got the real-time class or
+    (a priority refused) the nice fallback; with --no-rt no thread leaves its class meanwhile."""
+    r = subprocess.run(
+        [sys.executable, "-c", _SCOPE_PROBE, str(port), how],
+        capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    out = json.loads(r.stdout.strip().splitlines()[-1])
+    assert out["rc"] == 1  # no device: the check fails at discovery, as it should
+    caller = tuple(out["caller"])
+    checker = {tuple(c[1:]) for c in out["seen"] if c[0]}
+    if how == "no_rt":
+        assert {tuple(c[1:]) for c in out["seen"]} == {caller}  # every thread, all along
+    elif how == "nice":
+        assert (os.SCHED_OTHER, 0, -5) in checker, checker  # raise_priority(niceness=-5)
+    elif (os.SCHED_RR, 10, caller[2]) not in checker:
+        pytest.skip(f"SCHED_RR not allowed here: the checker ran as {checker}")
+    assert out["changed"] == []  # every thread back where it was, those started meanwhile too
