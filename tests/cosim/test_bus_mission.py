@@ -136,8 +136,15 @@ def test_lever_killed_stopped_and_restarted_while_a_mission_runs(tmp_path):
     assert kinds.count("lever_back") == 2, kinds
     assert "failsafe_ramp" in kinds
     ok = dict(seen)
-    assert ok[99] and not ok[101] and ok[200] and ok[299] and ok[499]
+    assert ok[99] and not ok[101]
     assert not any(ok[k] for k in range(101, 180))  # no state while no lever runs
+    # each lever taken back: from the first step it answers, every step until the next fault
+    # (order, not a count of steps: lockstep steps without a lever take no wall time, so how
+    # many pass before the host's link sees the new token is the machine's; 20 did not, once)
+    back = [min((k for k in ok if k > after and ok[k]), default=None) for after in (180, 340)]
+    assert back[0] is not None and back[0] < 300, back
+    assert all(ok[k] for k in range(back[0], 300)), back
+    assert back[1] is not None and all(ok[k] for k in range(back[1], max(ok) + 1)), back
     assert r.summary["sim_time_s"] >= 4.99  # the mission flew on
 
 

@@ -9,7 +9,7 @@ import time
 import pytest
 
 from cosim.bus import BusConfig, open_bus
-from cosim.bus.pacing import Pacer
+from cosim.bus.pacing import Pacer, PriorityLease
 from cosim.contracts.errors import ParameterError, UserError
 from cosim.contracts.messages import HapticScene, LeverReply, LeverState, LeverStep
 from cosim.contracts.spec import LeverControllerSpec
@@ -171,7 +171,9 @@ def test_realtime_cue_logic_drives_an_external_device(host):
         assert bus.watch("lever").wait_alive(LEVER_UP_S)
         req = host2.publisher(host2.keys.step, LeverStep)
         pace = Pacer(0.01)
+        lease = PriorityLease()  # this loop is the real-time host: its exchange's class
         for k in range(100):
+            lease.renew()
             t = k / 100
             # a device pushed past the wall of a low powera: the cue logic sends a return force
             dev_pub.put(
@@ -186,6 +188,7 @@ def test_realtime_cue_logic_drives_an_external_device(host):
             )
             req.put(LeverStep(t_s=t, step=k, powertrain=powertrain(t, powera_W=40e3)))
             pace.wait()
+        lease.close()
         assert wait_for(lambda: node.steps > 50, 30.0)
         # received here, not only sent by the node
         assert wait_for(lambda: any(s.return_force is not None for s in scenes), 30.0)
@@ -228,7 +231,9 @@ def test_speed_clock_is_continuous_across_a_change():
 
 class _Host(threading.Thread):
     """A host's request stream at the exchange rate (100 Hz of simulated time) at a speed
-    factor; `paused` set: no requests (the host's run clock stands still)."""
+    factor; `paused` set: no requests (the host's run clock stands still). Its loop holds the
+    real-time host's priority lease (cosim.host.links.RealtimeLink): at nice 0 in pytest's
+    process, a neighbour could delay a request past the node's 50 ms host timeout."""
 
     def __init__(self, bus, speed: float = 1.0) -> None:
         super().__init__(daemon=True)
@@ -241,7 +246,15 @@ class _Host(threading.Thread):
 
     def run(self) -> None:
         pace = Pacer(0.01 / self.speed)
+        lease = PriorityLease()
+        try:
+            self._loop(pace, lease)
+        finally:
+            lease.close()
+
+    def _loop(self, pace: Pacer, lease: PriorityLease) -> None:
         while not self.stop.is_set():
+            lease.renew()  # held during a pause too: the host's loop runs on, idle
             pace.wait()
             if self.paused.is_set():
                 pace.reset()
