@@ -63,7 +63,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     fixture (a whole mission flown once, one browser, one Dask cluster) go to one worker, so
     the fixture is still built once; every other test goes wherever a worker is free.
 
-    `parallel` (a bus test that judges no timing: `./test` runs it on 2 workers) never goes
+    `parallel` (a bus test that judges no timing: `./test` runs it in phase 1, beside the
+    socket-free tests) never goes
     with `browser`: chromium starved beside another test (docs/testing.md, "Phases")."""
     both = [
         i.nodeid

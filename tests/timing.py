@@ -10,7 +10,7 @@ counts once it has been reaped (a process left running is counted when it is). U
 worker measures its own tests and the figures travel in the reports' `user_properties`.
 
 At the end it prints the per-file table (slowest wall first) and writes every test's figures
-to PATH as JSON, for `scripts/test-times` to compare two runs (`./test`'s second phase adds its
+to PATH as JSON, for `scripts/test-times` to compare two runs (`./test`'s later phases add their
 tests to the first's file):
 
     .venv/bin/python -m pytest tests/cosim --times /tmp/after.json
