@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import threading
 import time
 from collections.abc import Iterator
@@ -44,25 +45,38 @@ def refresh_other_threads(niceness: int = -5, rr: bool = True) -> None:
     _nice_other_threads(niceness, rr)
 
 
-def _native_threads() -> list[int]:
-    """The process's threads that Python's `threading` did not start (Zenoh's runtime: app-0,
-    net-0, rx-0, ...): the program's own Python threads (a test's, a view's) are never moved."""
-    python = {
-        t.native_id
-        for t in threading.enumerate()
-        if not isinstance(t, threading._DummyThread)  # a native thread that called into Python
-    }
-    return [tid for tid in _thread_ids() if tid not in python]
+ZENOH_THREAD_NAMES = re.compile(r"(app|application|acc|accept|tx|rx|net)(-\d+)?", re.I)
+"""The names Zenoh's runtime gives its threads (zenoh-runtime's ZRuntime: app-0, net-0, acc-0,
+tx-0, rx-0; Application, Net, ... in older releases), as /proc shows them
+(tests/cosim/test_bus.py checks that an open session has such threads)."""
+
+
+def zenoh_threads() -> list[int]:
+    """The ids of the process's Zenoh runtime threads, by their names, the calling thread
+    never: the program's own Python threads (a test's, a view's, numpy's, which all carry the
+    process's name) are never moved by a real-time loop."""
+    me, out = threading.get_native_id(), []
+    for tid in _thread_ids():
+        if tid == me:
+            continue
+        try:
+            with open(f"/proc/self/task/{tid}/comm") as f:
+                name = f.read().strip()
+        except OSError:  # a thread that ended meanwhile
+            continue
+        if ZENOH_THREAD_NAMES.fullmatch(name):
+            out.append(tid)
+    return out
 
 
 def _nice_other_threads(niceness: int, rr: bool = False) -> None:
-    """Give the process's native threads (Zenoh's I/O and dispatch threads, which deliver the
+    """Give the process's Zenoh threads (its I/O and dispatch threads, which deliver the
     messages a real-time loop waits for) a higher CFS weight too (Linux: nice is per thread);
     rr=True puts them in SCHED_RR below the loop (RR_OTHERS_PRIORITY): a Zenoh thread
     preempted while it holds the GIL would otherwise stall the real-time loop behind it. The
     program's other Python threads keep their class: in SCHED_RR, every process they start
     would inherit it (a test's pytest process moved so started its later runs in SCHED_RR)."""
-    for tid in _native_threads():
+    for tid in zenoh_threads():
         with contextlib.suppress(OSError, AttributeError):
             if rr:
                 os.sched_setscheduler(tid, os.SCHED_RR, os.sched_param(RR_OTHERS_PRIORITY))
@@ -141,9 +155,9 @@ def _set_thread_class(tid: int, cls: tuple[int, int, int]) -> None:
 @contextlib.contextmanager
 def realtime_scope(enabled: bool = True) -> Iterator[str]:
     """A bounded real-time job (`cosim check-lever`): the calling thread in SCHED_RR, and the
-    process's native threads (Zenoh's, those it has and those it starts meanwhile) below it; on
-    exit every thread is put back in the class and niceness it had before, a thread started
-    meanwhile in the calling thread's. Yields what was granted ("rr", "nice" or "", see
+    process's Zenoh threads (those it has and those it starts meanwhile) below it; on exit each
+    of them is put back in the class and niceness it had before, and a thread started
+    meanwhile in the calling thread's former one. Yields what was granted ("rr", "nice" or "", see
     raise_priority); `enabled=False` asks for nothing and changes nothing."""
     if not enabled:
         yield ""
@@ -162,9 +176,13 @@ def realtime_scope(enabled: bool = True) -> Iterator[str]:
             _SAVED[ident] = saved
         if was_rr:
             _RR_THREADS.add(ident)
+        # put back: the caller, Zenoh's threads, and the threads started meanwhile (the
+        # caller's, in its class; Zenoh's, in theirs); the program's other threads were not
+        # moved, and any change they made meanwhile is theirs
+        moved = {me, *zenoh_threads()}
         done: set[int] = set()
         for _ in range(5):  # again for threads started meanwhile by a thread not yet put back
-            todo = [tid for tid in _thread_ids() if tid not in done]
+            todo = [t for t in _thread_ids() if t not in done and (t in moved or t not in before)]
             if not todo:
                 break
             for tid in todo:
@@ -196,13 +214,13 @@ class PriorityLease:
             self._others_at = now
             _nice_other_threads(-5, rr=True)
         if self._native is None:
+            if self._watchdog is None:  # started first: it keeps the caller's class, not RR
+                self._watchdog = threading.Thread(target=self._watch, daemon=True, name="rt-lease")
+                self._watchdog.start()
             with self._lock:
                 self.granted = raise_priority(realtime=True, others_rr=True)
                 self._native = threading.get_native_id()
                 self._tid = threading.get_ident()
-            if self._watchdog is None:
-                self._watchdog = threading.Thread(target=self._watch, daemon=True, name="rt-lease")
-                self._watchdog.start()
 
     def _watch(self) -> None:
         while not self._stop.wait(self.idle_s / 4):

@@ -301,6 +301,44 @@ def test_priority_is_raised_demoted_when_saturated_and_restored():
     assert out["restored"] == (os.SCHED_OTHER, True)
 
 
+@pytest.mark.bus
+@pytest.mark.parallel  # judges no timing
+def test_a_realtime_loop_moves_zenohs_threads_and_never_the_programs():
+    """An open session has threads named as Zenoh's runtime names them (a Zenoh release that
+    renamed them would leave them out of the real-time class: this fails then). A loop's
+    PriorityLease moves them below it; a Python thread of the program keeps its class (in
+    SCHED_RR, every process it started would inherit it)."""
+    import os
+
+    from cosim.bus.pacing import RR_OTHERS_PRIORITY, PriorityLease, zenoh_threads
+
+    done = threading.Event()
+    bystander = threading.Thread(target=done.wait, daemon=True)
+    bystander.start()
+    out: dict = {}
+    with bus.open_bus(bus.BusConfig(listen=(f"tcp/127.0.0.1:{free_port()}",))):
+        zt = zenoh_threads()
+        assert zt, "no thread named as Zenoh's runtime names them"
+
+        def loop() -> None:
+            lease = PriorityLease()
+            lease.renew()
+            out["granted"] = lease.granted
+            out["zenoh"] = {os.sched_getparam(t).sched_priority for t in zenoh_threads()}
+            out["bystander"] = os.sched_getscheduler(bystander.native_id)
+            lease.close()
+
+        th = threading.Thread(target=loop)
+        th.start()
+        th.join(30)
+    done.set()
+    if out["granted"] != "rr":
+        pytest.skip(f"SCHED_RR not allowed here ({out['granted'] or 'nothing'} granted)")
+    assert out["zenoh"] == {RR_OTHERS_PRIORITY}
+    assert out["bystander"] == os.SCHED_OTHER
+    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # this (pytest's) thread too
+
+
 def test_config_file_from_the_environment(tmp_path, monkeypatch):
     f = tmp_path / "env.json5"
     f.write_text(

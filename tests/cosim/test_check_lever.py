@@ -407,7 +407,9 @@ def test_check_lever_puts_every_thread_back_and_no_rt_asks_nothing(port, how):
     if how == "no_rt":
         assert {tuple(c[1:]) for c in out["seen"]} == {caller}  # every thread, all along
     elif how == "nice":
-        assert (os.SCHED_OTHER, 0, -5) in checker, checker  # raise_priority(niceness=-5)
+        if checker == {caller}:
+            pytest.skip("a lower nice value is refused here too: nothing to put back")
+        assert (caller[0], caller[1], -5) in checker, checker  # raise_priority(niceness=-5)
     elif (os.SCHED_RR, 10, caller[2]) not in checker:
         pytest.skip(f"SCHED_RR not allowed here: the checker ran as {checker}")
     assert out["changed"] == []  # every thread back where it was, those started meanwhile too

@@ -172,23 +172,25 @@ def test_realtime_cue_logic_drives_an_external_device(host):
         req = host2.publisher(host2.keys.step, LeverStep)
         pace = Pacer(0.01)
         lease = PriorityLease()  # this loop is the real-time host: its exchange's class
-        for k in range(100):
-            lease.renew()
-            t = k / 100
-            # a device pushed past the wall of a low powera: the cue logic sends a return force
-            dev_pub.put(
-                LeverState(
-                    t_s=t,
-                    position_m=0.1,
-                    velocity_m_s=0.0,
-                    force_meas_N=0.0,
-                    force_ref_N=0.0,
-                    motor_force_N=0.0,
+        try:
+            for k in range(100):
+                lease.renew()
+                t = k / 100
+                # a device pushed past the wall of a low powera: the cue logic sends a return force
+                dev_pub.put(
+                    LeverState(
+                        t_s=t,
+                        position_m=0.1,
+                        velocity_m_s=0.0,
+                        force_meas_N=0.0,
+                        force_ref_N=0.0,
+                        motor_force_N=0.0,
+                    )
                 )
-            )
-            req.put(LeverStep(t_s=t, step=k, powertrain=powertrain(t, powera_W=40e3)))
-            pace.wait()
-        lease.close()
+                req.put(LeverStep(t_s=t, step=k, powertrain=powertrain(t, powera_W=40e3)))
+                pace.wait()
+        finally:
+            lease.close()
         assert wait_for(lambda: node.steps > 50, 30.0)
         # received here, not only sent by the node
         assert wait_for(lambda: any(s.return_force is not None for s in scenes), 30.0)
