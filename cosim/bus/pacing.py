@@ -194,7 +194,10 @@ class PriorityLease:
     """Real-time priority only while a loop is live: `renew()` from the loop's thread each
     step raises its priority (the first time) and keeps it; a watchdog thread puts it back
     in the ordinary class once no step came for `idle_s` (a finished or failed run, an
-    exception that skipped close()), so no thread keeps SCHED_RR by accident."""
+    exception that skipped close()), so the loop's thread never keeps SCHED_RR by accident.
+    Zenoh's threads stay below it (RR_OTHERS_PRIORITY) until the process ends: they serve
+    every session of the process, the next loop's too, and their work is bounded by the
+    messages; they start no process (`realtime_scope` puts them back, for a bounded job)."""
 
     def __init__(self, idle_s: float = 1.0) -> None:
         self.idle_s = idle_s
