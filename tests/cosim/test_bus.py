@@ -317,14 +317,17 @@ def test_a_realtime_loop_moves_zenohs_threads_and_never_the_programs():
     bystander.start()
     out: dict = {}
     with bus.open_bus(bus.BusConfig(listen=(f"tcp/127.0.0.1:{free_port()}",))):
-        zt = zenoh_threads()
-        assert zt, "no thread named as Zenoh's runtime names them"
+        # a new thread takes its name once it first runs (a loaded machine: not yet, in CI)
+        deadline = time.monotonic() + 30.0
+        while not (zt := zenoh_threads()):
+            assert time.monotonic() < deadline, "no thread named as Zenoh's runtime names them"
+            time.sleep(0.05)  # polling interval: until the runtime's threads have run
 
         def loop() -> None:
             lease = PriorityLease()
             lease.renew()
             out["granted"] = lease.granted
-            out["zenoh"] = {os.sched_getparam(t).sched_priority for t in zenoh_threads()}
+            out["zenoh"] = {os.sched_getparam(t).sched_priority for t in zt}
             out["bystander"] = os.sched_getscheduler(bystander.native_id)
             lease.close()
 
