@@ -251,3 +251,39 @@ def pytest_runtest_teardown(item, nextitem):
 def pytest_runtest_makereport(item, call):
     outcome = yield
     timing.add_to_report(item, outcome.get_result())
+
+
+# `./test` runs phase 1 while phases 2 and 3 run (docs/testing.md, "Phases"): each pytest
+# writes at its end the last-failed list it read at its start, updated with its own results, so
+# the one that ended last dropped the other's failures and `./test --lf` missed them. Each
+# session now updates, under a lock, only its own tests' entries in the list on disk.
+_REPORTED: set[str] = set()
+
+
+def pytest_runtest_logreport(report) -> None:
+    _REPORTED.add(report.nodeid)
+
+
+def pytest_collectreport(report) -> None:
+    _REPORTED.add(report.nodeid)
+
+
+@pytest.hookimpl(hookwrapper=True, tryfirst=True)
+def pytest_sessionfinish(session: pytest.Session):
+    import fcntl
+
+    config = session.config
+    cache = getattr(config, "cache", None)
+    if cache is None or hasattr(config, "workerinput"):  # -p no:cacheprovider, or a worker
+        yield
+        return
+    key = "cache/lastfailed"
+    with open(cache.mkdir("flightdeck") / "lastfailed.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        others = cache.get(key, {})  # the list as the other sessions left it
+        yield  # pytest's own plugin writes its list
+        mine = cache.get(key, {})
+        merged = {k: v for k, v in others.items() if k not in _REPORTED}
+        merged.update({k: v for k, v in mine.items() if k in _REPORTED})
+        if merged != mine:
+            cache.set(key, merged)

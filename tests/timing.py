@@ -19,6 +19,7 @@ tests to the first's file):
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import resource
@@ -132,12 +133,20 @@ class Recorder:
             "controller_cpu_s": round(cpu_s() - self.cpu0, 1),
             "tests": dict(self.tests),
         }
-        if os.environ.get("FLIGHTDECK_TIMES_PHASE", "1") != "1" and self.path.exists():
-            before = json.loads(self.path.read_text())  # ./test's later phase: one file
-            out["session_wall_s"] += before["session_wall_s"]
-            out["controller_cpu_s"] += before["controller_cpu_s"]
-            out["tests"] = {**before["tests"], **out["tests"]}
-        self.path.write_text(json.dumps(out, indent=1))
+        # ./test's phases write one file, phase 1 at the same time as phases 2 and 3 (it runs
+        # in the background): each merges what is there under a lock. Outside ./test, afresh
+        with open(self.path, "a+") as f:
+            fcntl.flock(f, fcntl.LOCK_EX)
+            f.seek(0)
+            text = f.read()
+            if os.environ.get("FLIGHTDECK_TIMES_PHASE") and text.strip():
+                before = json.loads(text)
+                for k in ("session_wall_s", "controller_cpu_s"):  # summed, though phases overlap
+                    out[k] = round(out[k] + before[k], 1)
+                out["tests"] = {**before["tests"], **out["tests"]}
+            f.seek(0)
+            f.truncate()
+            f.write(json.dumps(out, indent=1))
         w(f"per-test figures written to {self.path}")
         quiet = [
             n

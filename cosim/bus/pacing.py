@@ -26,16 +26,26 @@ _SAVED: dict[int, tuple[int, int]] = {}
 """Thread -> (scheduling policy, niceness) before raise_priority, for restore_priority."""
 
 
-def _set_ordinary(niceness: int) -> None:
+def _ordinary_policy(saved: tuple[int, int] | None) -> int:
+    """The class a thread goes back to when it leaves SCHED_RR: the non-real-time one it was
+    started in (SCHED_BATCH, or SCHED_IDLE: `chrt -i 0`, ./test's background phase, asked for
+    idle CPU only), else SCHED_OTHER."""
+    batch_idle = (getattr(os, "SCHED_BATCH", -1), getattr(os, "SCHED_IDLE", -1))
+    if saved is not None and saved[0] in batch_idle:
+        return saved[0]
+    return os.SCHED_OTHER
+
+
+def _set_ordinary(niceness: int, policy: int = os.SCHED_OTHER, tid: int = 0) -> None:
     try:
-        os.sched_setscheduler(0, os.SCHED_OTHER, os.sched_param(0))
-        os.nice(niceness - os.nice(0))
+        os.sched_setscheduler(tid, policy, os.sched_param(0))
+        os.setpriority(os.PRIO_PROCESS, tid, niceness)
     except (OSError, AttributeError):
         pass
 
 
 def _demote(niceness: int = -5) -> None:
-    _set_ordinary(niceness)
+    _set_ordinary(niceness, _ordinary_policy(_SAVED.get(threading.get_ident())))
     _RR_THREADS.discard(threading.get_ident())
 
 
@@ -125,7 +135,7 @@ def restore_priority() -> None:
     saved = _SAVED.pop(threading.get_ident(), None)
     _RR_THREADS.discard(threading.get_ident())
     if saved is not None:
-        _set_ordinary(saved[1])
+        _set_ordinary(saved[1], _ordinary_policy(saved))
 
 
 def _thread_ids() -> list[int]:
@@ -237,12 +247,11 @@ class PriorityLease:
                 return
             _RR_THREADS.discard(self._tid)
             saved = _SAVED.pop(self._tid, None)
-            try:
-                os.sched_setscheduler(native, os.SCHED_OTHER, os.sched_param(0))
-                if saved is not None:
-                    os.setpriority(os.PRIO_PROCESS, native, saved[1])
-            except (OSError, AttributeError):
-                pass
+            if saved is not None:
+                _set_ordinary(saved[1], _ordinary_policy(saved), native)
+            else:
+                with contextlib.suppress(OSError, AttributeError):
+                    os.sched_setscheduler(native, os.SCHED_OTHER, os.sched_param(0))
 
     def close(self) -> None:
         self.release()

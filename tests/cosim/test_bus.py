@@ -269,7 +269,11 @@ def test_matching_status_and_observer_only_streams(pair):
     assert wait_for(lambda: not pub.matching, 30.0)
 
 
-def test_priority_is_raised_demoted_when_saturated_and_restored():
+@pytest.mark.parametrize("start", ["inherited", "idle"])
+def test_priority_is_raised_demoted_when_saturated_and_restored(start):
+    """A loop's thread in SCHED_RR goes back, when its loop saturates and when it is
+    restored, to the non-real-time class it started in: SCHED_OTHER, or SCHED_IDLE where its
+    starter asked for idle CPU only (`chrt -i 0`; ./test's phase 1 runs so), never above it."""
     import os
     import threading
 
@@ -278,6 +282,9 @@ def test_priority_is_raised_demoted_when_saturated_and_restored():
     out = {}
 
     def body():
+        if start == "idle":
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+        out["policy0"] = os.sched_getscheduler(0)
         nice0 = os.nice(0)
         out["granted"] = raise_priority(realtime=True)
         out["policy_rr"] = os.sched_getscheduler(0)
@@ -296,9 +303,13 @@ def test_priority_is_raised_demoted_when_saturated_and_restored():
     th.join(30)
     if out["granted"] != "rr":
         pytest.skip(f"SCHED_RR not allowed here ({out['granted'] or 'nothing'} granted)")
+    ordinary = out["policy0"]  # SCHED_OTHER, or SCHED_IDLE (asked for, or ./test's phase 1)
+    assert ordinary in (os.SCHED_OTHER, os.SCHED_IDLE)
+    if start == "idle":
+        assert ordinary == os.SCHED_IDLE
     assert out["policy_rr"] == os.SCHED_RR
-    assert out["demoted"] and out["policy_after"] == os.SCHED_OTHER
-    assert out["restored"] == (os.SCHED_OTHER, True)
+    assert out["demoted"] and out["policy_after"] == ordinary
+    assert out["restored"] == (ordinary, True)
 
 
 @pytest.mark.bus
@@ -315,6 +326,7 @@ def test_a_realtime_loop_moves_zenohs_threads_and_never_the_programs():
     done = threading.Event()
     bystander = threading.Thread(target=done.wait, daemon=True)
     bystander.start()
+    mine = os.sched_getscheduler(0)  # SCHED_OTHER; SCHED_IDLE in ./test's phase 1
     out: dict = {}
     with bus.open_bus(bus.BusConfig(listen=(f"tcp/127.0.0.1:{free_port()}",))):
         # a new thread takes its name once it first runs (a loaded machine: not yet, in CI)
@@ -338,8 +350,8 @@ def test_a_realtime_loop_moves_zenohs_threads_and_never_the_programs():
     if out["granted"] != "rr":
         pytest.skip(f"SCHED_RR not allowed here ({out['granted'] or 'nothing'} granted)")
     assert out["zenoh"] == {RR_OTHERS_PRIORITY}
-    assert out["bystander"] == os.SCHED_OTHER
-    assert os.sched_getscheduler(0) == os.SCHED_OTHER  # this (pytest's) thread too
+    assert out["bystander"] == mine  # a thread inherits its starter's class
+    assert os.sched_getscheduler(0) == mine  # this (pytest's) thread too
 
 
 def test_config_file_from_the_environment(tmp_path, monkeypatch):

@@ -61,9 +61,11 @@ def test_tlx_form_in_the_same_tab_after_the_view(browser):  # noqa: F811
             thumb = thumbs.nth(i)
             thumb.scroll_into_view_if_needed()
             thumb.focus()
-            thumb.press("Home")
+            # the page's keyboard, on the focused thumb (a locator's press checks the element
+            # again for every key: 0.2 s a press, 9 of the test's 18 s)
+            page.keyboard.press("Home")
             for _ in range(int(RATINGS[key] / 5)):
-                thumb.press("ArrowRight")
+                page.keyboard.press("ArrowRight")
             deadline = time.monotonic() + 10.0
             while thumb.get_attribute("aria-valuenow") != f"{RATINGS[key]:g}":
                 assert time.monotonic() < deadline, f"{key}: {thumb.get_attribute('aria-valuenow')}"
