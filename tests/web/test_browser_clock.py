@@ -274,7 +274,7 @@ def test_cosim_run_keeps_its_view_with_the_mission_summary(browser):
         while page.evaluate(end) is None:
             assert time.monotonic() < deadline, "no summary in the page"
             assert host.poll() is None, host.stderr.read().decode()[-2000:]
-            time.sleep(0.5)
+            time.sleep(0.5)  # polling interval: until the page shows the summary
         assert page.evaluate(end) == "time limit 40 s"
         # the report is out (the mission is over) and the view is still serving the summary
         line = host.stdout.readline().decode()

@@ -69,8 +69,12 @@ def test_tlx_form_in_the_same_tab_after_the_view(browser):  # noqa: F811
             deadline = time.monotonic() + 10.0
             while thumb.get_attribute("aria-valuenow") != f"{RATINGS[key]:g}":
                 assert time.monotonic() < deadline, f"{key}: {thumb.get_attribute('aria-valuenow')}"
-                time.sleep(0.05)
-        time.sleep(0.5)  # the last slider's value reaches the server before the click
+                time.sleep(0.05)  # polling interval: until the thumb shows its value
+        # viser's page sends a slider's new value at most every 50 ms (the throttle of its GUI
+        # messages, client/src/ControlPanel/Generated.tsx), the last one from a timer: a timer
+        # of the page's, set now for 50 ms, runs after that one (a page's timers run in the
+        # order of their deadlines), so the last value is on the websocket before the click
+        page.evaluate("() => new Promise((done) => setTimeout(done, 50))")
         submit.click()
         hook.join(timeout=30.0)
         assert not hook.is_alive(), "Submit never reached the form"
