@@ -278,7 +278,12 @@ def pytest_sessionfinish(session: pytest.Session):
         yield
         return
     key = "cache/lastfailed"
-    with open(cache.mkdir("flightdeck") / "lastfailed.lock", "w") as lock:
+    try:
+        lock = open(cache.mkdir("flightdeck") / "lastfailed.lock", "w")  # noqa: SIM115
+    except OSError:  # a read-only cache directory: pytest warns of it itself
+        yield
+        return
+    with lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         others = cache.get(key, {})  # the list as the other sessions left it
         yield  # pytest's own plugin writes its list

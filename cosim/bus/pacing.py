@@ -28,8 +28,8 @@ _SAVED: dict[int, tuple[int, int]] = {}
 
 def _ordinary_policy(saved: tuple[int, int] | None) -> int:
     """The class a thread goes back to when it leaves SCHED_RR: the non-real-time one it was
-    started in (SCHED_BATCH, or SCHED_IDLE: `chrt -i 0`, ./test's background phase, asked for
-    idle CPU only), else SCHED_OTHER."""
+    started in (SCHED_BATCH, or SCHED_IDLE: `chrt -i 0` asked for idle CPU only), else
+    SCHED_OTHER. Its niceness is the caller's (-5 for a demoted loop, whatever it started at)."""
     batch_idle = (getattr(os, "SCHED_BATCH", -1), getattr(os, "SCHED_IDLE", -1))
     if saved is not None and saved[0] in batch_idle:
         return saved[0]

@@ -273,7 +273,7 @@ def test_matching_status_and_observer_only_streams(pair):
 def test_priority_is_raised_demoted_when_saturated_and_restored(start):
     """A loop's thread in SCHED_RR goes back, when its loop saturates and when it is
     restored, to the non-real-time class it started in: SCHED_OTHER, or SCHED_IDLE where its
-    starter asked for idle CPU only (`chrt -i 0`; ./test's phase 1 runs so), never above it."""
+    starter asked for idle CPU only (`chrt -i 0`), not SCHED_OTHER."""
     import os
     import threading
 
@@ -303,7 +303,7 @@ def test_priority_is_raised_demoted_when_saturated_and_restored(start):
     th.join(30)
     if out["granted"] != "rr":
         pytest.skip(f"SCHED_RR not allowed here ({out['granted'] or 'nothing'} granted)")
-    ordinary = out["policy0"]  # SCHED_OTHER, or SCHED_IDLE (asked for, or ./test's phase 1)
+    ordinary = out["policy0"]  # SCHED_OTHER, or SCHED_IDLE (asked for, or a caller's class)
     assert ordinary in (os.SCHED_OTHER, os.SCHED_IDLE)
     if start == "idle":
         assert ordinary == os.SCHED_IDLE
@@ -326,7 +326,7 @@ def test_a_realtime_loop_moves_zenohs_threads_and_never_the_programs():
     done = threading.Event()
     bystander = threading.Thread(target=done.wait, daemon=True)
     bystander.start()
-    mine = os.sched_getscheduler(0)  # SCHED_OTHER; SCHED_IDLE in ./test's phase 1
+    mine = os.sched_getscheduler(0)  # SCHED_OTHER, or whatever class pytest was started in
     out: dict = {}
     with bus.open_bus(bus.BusConfig(listen=(f"tcp/127.0.0.1:{free_port()}",))):
         # a new thread takes its name once it first runs (a loaded machine: not yet, in CI)
