@@ -12,6 +12,7 @@ from cosim import bus
 from cosim.contracts.errors import ParameterError, UserError
 from cosim.contracts.messages import DeviceInfo, Event, LeverState, LeverStep, PowertrainState
 from tests.conftest import free_port
+from tests.cosim.busutil import START_S
 
 
 def state(x_m: float) -> LeverState:
@@ -294,13 +295,16 @@ def test_priority_is_raised_demoted_when_saturated_and_restored(start):
             while time.perf_counter() - t < 0.0015:
                 pass
             pace.wait()
+            if pace.demoted:  # back in its class: SCHED_IDLE gets no CPU beside a busy one
+                break
         out["demoted"], out["policy_after"] = pace.demoted, os.sched_getscheduler(0)
         restore_priority()
         out["restored"] = (os.sched_getscheduler(0), os.nice(0) == nice0)
 
     th = threading.Thread(target=body)
     th.start()
-    th.join(30)
+    th.join(START_S)  # a hang guard: in SCHED_IDLE beside a flake hunt's hogs, CPU comes late
+    assert not th.is_alive(), "the loop's thread did not end"
     if out["granted"] != "rr":
         pytest.skip(f"SCHED_RR not allowed here ({out['granted'] or 'nothing'} granted)")
     ordinary = out["policy0"]  # SCHED_OTHER, or SCHED_IDLE (asked for, or a caller's class)
