@@ -106,11 +106,18 @@ def test_cache_follows_the_inlined_modules_without_deleting_files(tmp_path):
     """An edit of patterns.py (which numba's own stamp does not see) compiles afresh; the
     cached files of the previous version stay where they were.
 
-    Slow: numba compiles the kernel afresh twice (a copied tree, an empty cache)."""
+    The copied tree starts with the checkout's cache files (numba's index holds the source's
+    stamp, which the copy keeps, not its path): its first probe loads them, so numba compiles
+    the kernel once here, for the edit. Slow for that compile."""
     root = Path(__file__).resolve().parents[2]
+    K.load()  # the checkout's cache holds this source's kernel (compiled now if it did not)
     shutil.copytree(
         root / "lever", tmp_path / "lever", ignore=shutil.ignore_patterns("__pycache__")
     )
+    cache = tmp_path / "lever" / "__pycache__"
+    cache.mkdir()
+    for f in (root / "lever" / "__pycache__").glob("kernel.*.nb*"):
+        shutil.copy2(f, cache / f.name)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(root)])}
 
     def probe() -> tuple[str, set[str]]:
@@ -122,18 +129,17 @@ def test_cache_follows_the_inlined_modules_without_deleting_files(tmp_path):
             text=True,
             check=True,
         ).stdout.split()
-        files = {p.name for p in (tmp_path / "lever" / "__pycache__").glob("kernel.*.nb*")}
-        return " ".join(out), files
+        return " ".join(out), {p.name for p in cache.glob("kernel.*.nb*")}
 
     first, files1 = probe()
-    assert first == "0 1"  # compiled
-    again, files2 = probe()
-    assert again == "1 0" and files2 == files1  # loaded from the cache
+    assert first == "1 0" and files1  # loaded from the copied cache: nothing compiled
     with open(tmp_path / "lever" / "patterns.py", "a") as f:
         f.write("\n# an edit the kernel inlines\n")
-    edited, files3 = probe()
+    edited, files2 = probe()
     assert edited == "0 1"  # the digest changed the key: compiled afresh
-    assert files3 >= files1  # nothing deleted
+    assert files2 >= files1  # nothing deleted
+    again, files3 = probe()
+    assert again == "1 0" and files3 == files2  # the edited version, loaded from the cache
 
 
 _LOAD_PROBE = """
