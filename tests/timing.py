@@ -95,6 +95,7 @@ class Recorder:
         self.path = Path(path)
         self.tests: dict[str, dict[str, float]] = defaultdict(lambda: {"wall_s": 0.0, KEY: 0.0})
         self.t0 = time.monotonic()
+        self.start_epoch_s = time.time()
         self.cpu0 = cpu_s()
 
     def pytest_runtest_logreport(self, report: pytest.TestReport) -> None:
@@ -128,21 +129,37 @@ class Recorder:
             share = fw / wall if wall else 0.0
             ratio = fc / fw if fw else 0.0
             w(f"{name:<52} {n:>5} {fw:>8.1f} {share:>6.1%} {fc:>8.1f} {ratio:>8.2f}")
+        phase = os.environ.get("FLIGHTDECK_TIMES_PHASE")
         out = {
             "session_wall_s": round(session_wall, 1),
             "controller_cpu_s": round(cpu_s() - self.cpu0, 1),
+            "start_epoch_s": self.start_epoch_s,
+            "end_epoch_s": time.time(),
+            "phases_wall_s": {phase or "all": round(session_wall, 1)},
             "tests": dict(self.tests),
         }
-        # ./test's phases write one file, phase 1 at the same time as phases 2 and 3 (it runs
-        # in the background): each merges what is there under a lock. Outside ./test, afresh
+        # ./test's phases write one file, phase 1 at the same time as phase 2 (it runs in the
+        # background): each merges what is there under a lock. Outside ./test, afresh.
+        # Merged, the session's wall time is the span from the first start to the last end
+        # (the phases overlap: their sum is more than the run took); the CPU times add up.
         with open(self.path, "a+") as f:
             fcntl.flock(f, fcntl.LOCK_EX)
             f.seek(0)
             text = f.read()
-            if os.environ.get("FLIGHTDECK_TIMES_PHASE") and text.strip():
+            if phase and text.strip():
                 before = json.loads(text)
-                for k in ("session_wall_s", "controller_cpu_s"):  # summed, though phases overlap
-                    out[k] = round(out[k] + before[k], 1)
+                out["controller_cpu_s"] = round(
+                    out["controller_cpu_s"] + before["controller_cpu_s"], 1
+                )
+                if "start_epoch_s" in before:
+                    out["start_epoch_s"] = min(out["start_epoch_s"], before["start_epoch_s"])
+                    out["end_epoch_s"] = max(out["end_epoch_s"], before["end_epoch_s"])
+                    out["phases_wall_s"] = {**before["phases_wall_s"], **out["phases_wall_s"]}
+                    out["session_wall_s"] = round(out["end_epoch_s"] - out["start_epoch_s"], 1)
+                else:  # a file of an older ./test: its phases' sum
+                    out["session_wall_s"] = round(
+                        out["session_wall_s"] + before["session_wall_s"], 1
+                    )
                 out["tests"] = {**before["tests"], **out["tests"]}
             f.seek(0)
             f.truncate()
