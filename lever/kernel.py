@@ -44,7 +44,8 @@ def _inlined_sources_sha256() -> str:
     """sha256 of this file and of the modules the kernel inlines (its index constants,
     patterns, control, faults).
 
-    numba's on-disk cache checks only this file's timestamp; the digest goes into the cache key
+    numba's on-disk cache checks only this file (its contents in numba 0.68, its timestamp and
+    size in older releases); the digest goes into the cache key
     instead (a closure cell of `run_ticks`, which numba hashes with the bytecode), so an edit of
     any inlined module compiles afresh and nothing is deleted at import."""
     here = os.path.dirname(os.path.abspath(__file__))

@@ -11,9 +11,10 @@ classes stay the readable, sourced model. The battery and the ICE: powertrain/ke
 
 Compiled once with one signature (float64 scalars, a bool) and cached on disk (`cache=True`):
 the cache is keyed by the digest of this file, kernel_parts.py and kernel_layout.py (numba's
-own check looks at this file's timestamp only), so an edit of any of them compiles afresh. The
-helpers are not cached on their own: `step`'s cached code holds them. `load()` compiles or
-loads it and says how long that took (a benchmark calls it before its timing).
+own check looks at this file only: its contents in numba 0.68, its timestamp in older
+releases), so an edit of any of them compiles afresh. The helpers are not cached on their own:
+`step`'s cached code holds them. `load()` compiles or loads it and says how long that took (a
+benchmark calls it before its timing).
 """
 
 from __future__ import annotations

@@ -156,10 +156,6 @@ class Recorder:
                     out["end_epoch_s"] = max(out["end_epoch_s"], before["end_epoch_s"])
                     out["phases_wall_s"] = {**before["phases_wall_s"], **out["phases_wall_s"]}
                     out["session_wall_s"] = round(out["end_epoch_s"] - out["start_epoch_s"], 1)
-                else:  # a file of an older ./test: its phases' sum
-                    out["session_wall_s"] = round(
-                        out["session_wall_s"] + before["session_wall_s"], 1
-                    )
                 out["tests"] = {**before["tests"], **out["tests"]}
             f.seek(0)
             f.truncate()

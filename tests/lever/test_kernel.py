@@ -106,19 +106,22 @@ def test_cache_follows_the_inlined_modules_without_deleting_files(tmp_path):
     """An edit of patterns.py (which numba's own stamp does not see) compiles afresh; the
     cached files of the previous version stay where they were.
 
-    The copied tree starts with the checkout's cache files (numba's index holds the source's
-    stamp, which the copy keeps, not its path): its first probe loads them, so numba compiles
-    the kernel once here, for the edit. Slow for that compile."""
+    The copied tree starts with the checkout's cache files: numba's index is keyed on the
+    source's stamp (its contents in numba 0.68, mtime and size in older releases: the copy keeps
+    both) and the function, not on its path. So its first probe loads them, and numba compiles
+    the kernel once here, for the edit (twice in a checkout whose cache is cold). Slow for that
+    compile."""
     root = Path(__file__).resolve().parents[2]
     K.load()  # the checkout's cache holds this source's kernel (compiled now if it did not)
     shutil.copytree(
         root / "lever", tmp_path / "lever", ignore=shutil.ignore_patterns("__pycache__")
     )
-    cache = tmp_path / "lever" / "__pycache__"
+    cache = tmp_path / "lever" / "__pycache__"  # the copy's: in its tree (no NUMBA_CACHE_DIR)
     cache.mkdir()
-    for f in (root / "lever" / "__pycache__").glob("kernel.*.nb*"):
-        shutil.copy2(f, cache / f.name)
+    for f in _kernel_cache_files(Path(K.run_ticks._cache.cache_path)):
+        shutil.copy2(f, cache / f.name)  # numba replaces these in one rename: never absent
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(root)])}
+    env.pop("NUMBA_CACHE_DIR", None)
 
     def probe() -> tuple[str, set[str]]:
         out = subprocess.run(
@@ -129,7 +132,7 @@ def test_cache_follows_the_inlined_modules_without_deleting_files(tmp_path):
             text=True,
             check=True,
         ).stdout.split()
-        return " ".join(out), {p.name for p in cache.glob("kernel.*.nb*")}
+        return " ".join(out), {p.name for p in _kernel_cache_files(cache)}
 
     first, files1 = probe()
     assert first == "1 0" and files1  # loaded from the copied cache: nothing compiled
@@ -140,6 +143,12 @@ def test_cache_follows_the_inlined_modules_without_deleting_files(tmp_path):
     assert files2 >= files1  # nothing deleted
     again, files3 = probe()
     assert again == "1 0" and files3 == files2  # the edited version, loaded from the cache
+
+
+def _kernel_cache_files(folder: Path) -> list[Path]:
+    """lever/kernel.py's numba index and data files in `folder`, not numba's temporary files
+    (`<name>.tmp.<hex>`, renamed into place when written)."""
+    return [f for f in folder.glob("kernel.*") if f.suffix in (".nbi", ".nbc") and f.is_file()]
 
 
 _LOAD_PROBE = """
