@@ -268,6 +268,11 @@ class LeverNode:
             self._run_lockstep(done)
         else:
             self._run_realtime(done)
+        # the counts hold every message that arrived before the stop: each reader's callback
+        # thread finishes its queue (a key read on another thread than the host's request,
+        # cmd/speed say, can still hold messages put before it)
+        if not self.bus.finish_readers(2.0):
+            log.warning("a bus reader was still busy 2 s after the stop: its counts may be short")
         return self.stats()
 
     def _run_lockstep(self, done: Callable[[], bool]) -> None:

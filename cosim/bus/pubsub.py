@@ -139,6 +139,8 @@ class _Reader(Generic[T]):
         self.kind = kind
         self._stats = stats
         self._stats_key = stats_key
+        self._drained = threading.Event()
+        """Set once Zenoh is done with the handler (a callback's, after its last sample)."""
         origin = zenoh.Locality.REMOTE if remote_only else None
         self._sub = session.declare_subscriber(key, handler, allowed_origin=origin)
 
@@ -160,6 +162,13 @@ class _Reader(Generic[T]):
     def undeclare(self) -> None:
         with contextlib.suppress(zenoh.ZError):
             self._sub.undeclare()
+
+    def finish(self, timeout_s: float) -> bool:
+        """Undeclare, and wait until every sample Zenoh had taken in for this reader has been
+        decoded and counted (a callback's thread goes on through its queue after the
+        undeclare); False if that took longer than `timeout_s`."""
+        self.undeclare()
+        return self._drained.wait(timeout_s)
 
 
 class LatestValue(Generic[T]):
@@ -216,12 +225,12 @@ class CallbackReader(_Reader[T]):
         direct: bool = False,
     ) -> None:
         self._cb = callback
-        handler: Any = (
-            zenoh.handlers.Callback(self._on_sample, None, indirect=False)
-            if direct
-            else self._on_sample
-        )
+        # drop: Zenoh calls it once the handler is done, after the callback's last sample
+        handler = zenoh.handlers.Callback(self._on_sample, self._on_drop, indirect=not direct)
         super().__init__(session, key, kind, stats, handler, remote_only, stats_key)
+
+    def _on_drop(self) -> None:
+        self._drained.set()
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         try:
@@ -323,6 +332,12 @@ class PollReader(_Reader[T]):
         """time.monotonic() when `last` was polled."""
         channel: Any = zenoh.handlers.FifoChannel(fifo)
         super().__init__(session, key, kind, stats, channel, remote_only)
+
+    def finish(self, timeout_s: float) -> bool:
+        """Undeclare. The samples still in the FIFO stay undecoded and uncounted (they are
+        decoded when polled)."""
+        self.undeclare()
+        return True
 
     def poll(self) -> T | None:
         """The next valid message waiting, or None at once (invalid ones on the way are

@@ -9,8 +9,9 @@ subscriber otherwise hangs at exit).
 from __future__ import annotations
 
 import logging
+import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypeVar
 
 import msgspec
 import zenoh
@@ -25,10 +26,13 @@ from cosim.bus.pubsub import (
     Publisher,
     QueueReader,
     T,
+    _Reader,
 )
 from cosim.bus.stats import BusStats
 from cosim.contracts import messages
 from cosim.contracts.keys import keys
+
+R = TypeVar("R", bound="_Reader[Any]")
 
 log = logging.getLogger("cosim.bus")
 
@@ -49,6 +53,7 @@ class Bus:
         self.stats = BusStats()
         self.session = session if session is not None else open_session(cfg)
         self._tokens: list[zenoh.LivelinessToken] = []
+        self._readers: list[_Reader[Any]] = []
 
     def __enter__(self) -> Bus:
         return self
@@ -59,6 +64,23 @@ class Bus:
     def close(self) -> None:
         if not self.session.is_closed():
             self.session.close()
+
+    def finish_readers(self, timeout_s: float = 2.0) -> bool:
+        """Stop reading: undeclare every reader of this bus and wait, `timeout_s` in all,
+        until each has decoded and counted every sample Zenoh had taken in for it (a
+        callback's own thread goes on through its queue after the undeclare). A process calls
+        it before it reports its counts at its end, so that they hold what arrived before:
+        the counts of a key read on one thread are complete even when the answer to a
+        message put behind them came on another. False: a reader was still busy."""
+        deadline = time.monotonic() + timeout_s
+        done = True
+        for reader in self._readers:
+            done = reader.finish(max(0.0, deadline - time.monotonic())) and done
+        return done
+
+    def _track(self, reader: R) -> R:
+        self._readers.append(reader)
+        return reader
 
     def publisher(
         self,
@@ -101,34 +123,42 @@ class Bus:
         `remote_only`: from other sessions only (the same for every reader below);
         `stats_key`: the key a sample is counted under (cosim.bus.pubsub._Reader);
         `direct`: on Zenoh's network thread itself, no thread hand-off (CallbackReader)."""
-        return CallbackReader(
-            self.session,
-            key,
-            kind,
-            self.stats,
-            callback,
-            remote_only=remote_only,
-            stats_key=stats_key,
-            direct=direct,
+        return self._track(
+            CallbackReader(
+                self.session,
+                key,
+                kind,
+                self.stats,
+                callback,
+                remote_only=remote_only,
+                stats_key=stats_key,
+                direct=direct,
+            )
         )
 
     def latest(self, key: str, kind: type[T], *, remote_only: bool = False) -> LatestReader[T]:
         """The newest valid message on `key` (`latest()`, `last`, `age_s()`), never blocking."""
-        return LatestReader(self.session, key, kind, self.stats, remote_only=remote_only)
+        return self._track(
+            LatestReader(self.session, key, kind, self.stats, remote_only=remote_only)
+        )
 
     def queue(
         self, key: str, kind: type[T], size: int, *, remote_only: bool = False
     ) -> QueueReader[T]:
         """Every valid message on `key` in arrival order (`get(timeout_s)`), at most `size`
         waiting."""
-        return QueueReader(self.session, key, kind, self.stats, size, remote_only=remote_only)
+        return self._track(
+            QueueReader(self.session, key, kind, self.stats, size, remote_only=remote_only)
+        )
 
     def poller(
         self, key: str, kind: type[T], fifo: int, *, remote_only: bool = False
     ) -> PollReader[T]:
         """The samples on `key` wait undecoded in a FIFO of `fifo`; `poll()` decodes the next
         one on the caller's thread (the lockstep host's wait for the lever's reply)."""
-        return PollReader(self.session, key, kind, self.stats, fifo, remote_only=remote_only)
+        return self._track(
+            PollReader(self.session, key, kind, self.stats, fifo, remote_only=remote_only)
+        )
 
     def token(self, who: str) -> zenoh.LivelinessToken:
         """Declare this process's liveliness token `alive/<who>` (gone when the session closes)."""

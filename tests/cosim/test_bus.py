@@ -176,6 +176,39 @@ def test_bad_payloads_are_counted_with_the_reason(pair, caplog):
 
 
 @pytest.mark.bus
+def test_finish_readers_counts_what_a_callback_thread_still_holds(pair):
+    """A key read on a callback thread of its own can still hold messages when the answer to
+    one put behind them has come on another key (a fuzzed lever counted 982 of 1,000 bad
+    payloads on cmd/speed at its stop: CI, 2026-12-24); `finish_readers` stops reading and
+    waits until that thread has counted its queue, and says when it could not in time."""
+    A, B = pair
+    n = 50
+    release = threading.Event()
+    got: list[float] = []
+
+    def held(msg: LeverState, key: str) -> None:
+        release.wait(30.0)  # a stand-in for a slow callback: its thread holds the queue
+        got.append(msg.position_m)
+
+    A.on_message(A.keys.state, LeverState, held)
+    probe = threading.Event()
+    A.on_message(f"{A.keys.prefix}/probe", Event, lambda m, k: probe.set(), direct=True)
+    pub = B.publisher(B.keys.state, LeverState, reliable=True)
+    after = B.publisher(f"{B.keys.prefix}/probe", Event, reliable=True)
+    assert pub.wait_matching(10.0) and after.wait_matching(10.0)
+    for i in range(n):
+        pub.put(state(i * 1e-3))
+    after.put(Event(kind="probe"))  # behind the n on the same link
+    assert probe.wait(30.0)
+    assert A.stats.get(A.keys.state).received < n  # arrived, not yet counted
+    assert not A.finish_readers(0.2)  # the callback thread is still held
+    release.set()
+    assert A.finish_readers(30.0)
+    assert A.stats.get(A.keys.state).received == n and len(got) == n
+    assert got == sorted(got)  # in order, none twice
+
+
+@pytest.mark.bus
 def test_nested_messages_round_trip(pair):
     A, B = pair
     sub = A.queue(A.keys.step, LeverStep, 4)
