@@ -259,6 +259,8 @@ class LeverNode:
     # ------------------------------------------------------------------------- the loops
 
     def run(self, stop: threading.Event, duration_s: float | None = None) -> dict[str, Any]:
+        """Serve until `stop` is set (or `duration_s`), then stop reading the bus and return
+        the counts (`stats()`). Once a node: its readers are undeclared at the end."""
         t_end = None if duration_s is None else time.monotonic() + duration_s
 
         def done() -> bool:
@@ -270,9 +272,10 @@ class LeverNode:
             self._run_realtime(done)
         # the counts hold every message that arrived before the stop: each reader's callback
         # thread finishes its queue (a key read on another thread than the host's request,
-        # cmd/speed say, can still hold messages put before it)
-        if not self.bus.finish_readers(2.0):
-            log.warning("a bus reader was still busy 2 s after the stop: its counts may be short")
+        # cmd/speed say, can still hold messages put before it). The node stops reading
+        # here, so it runs once. 1 s: `cosim run` gives its lever 2 s to stop and report.
+        if not self.bus.finish_readers(1.0):
+            log.warning("a bus reader was still busy 1 s after the stop: its counts may be short")
         return self.stats()
 
     def _run_lockstep(self, done: Callable[[], bool]) -> None:

@@ -140,7 +140,7 @@ class _Reader(Generic[T]):
         self._stats = stats
         self._stats_key = stats_key
         self._drained = threading.Event()
-        """Set once Zenoh is done with the handler (a callback's, after its last sample)."""
+        """Set once Zenoh is done with a callback reader's handler (after its last sample)."""
         origin = zenoh.Locality.REMOTE if remote_only else None
         self._sub = session.declare_subscriber(key, handler, allowed_origin=origin)
 
@@ -165,10 +165,10 @@ class _Reader(Generic[T]):
 
     def finish(self, timeout_s: float) -> bool:
         """Undeclare, and wait until every sample Zenoh had taken in for this reader has been
-        decoded and counted (a callback's thread goes on through its queue after the
-        undeclare); False if that took longer than `timeout_s`."""
+        decoded and counted; False if that took longer than `timeout_s`. Here: nothing is
+        decoded on Zenoh's side (a callback reader's thread is: CallbackReader.finish)."""
         self.undeclare()
-        return self._drained.wait(timeout_s)
+        return True
 
 
 class LatestValue(Generic[T]):
@@ -231,6 +231,13 @@ class CallbackReader(_Reader[T]):
 
     def _on_drop(self) -> None:
         self._drained.set()
+
+    def finish(self, timeout_s: float) -> bool:
+        """Undeclare, and wait until the callback's thread has gone through every sample it
+        held (it goes on after the undeclare; Zenoh calls the handler's drop after the last);
+        False if that took longer than `timeout_s`."""
+        self.undeclare()
+        return self._drained.wait(timeout_s)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
         try:
@@ -332,12 +339,6 @@ class PollReader(_Reader[T]):
         """time.monotonic() when `last` was polled."""
         channel: Any = zenoh.handlers.FifoChannel(fifo)
         super().__init__(session, key, kind, stats, channel, remote_only)
-
-    def finish(self, timeout_s: float) -> bool:
-        """Undeclare. The samples still in the FIFO stay undecoded and uncounted (they are
-        decoded when polled)."""
-        self.undeclare()
-        return True
 
     def poll(self) -> T | None:
         """The next valid message waiting, or None at once (invalid ones on the way are

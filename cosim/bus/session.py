@@ -73,6 +73,8 @@ class Bus:
         the counts of a key read on one thread are complete even when the answer to a
         message put behind them came on another. False: a reader was still busy."""
         deadline = time.monotonic() + timeout_s
+        for reader in self._readers:  # all stop at once, then each is waited for
+            reader.undeclare()
         done = True
         for reader in self._readers:
             done = reader.finish(max(0.0, deadline - time.monotonic())) and done

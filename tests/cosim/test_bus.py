@@ -196,13 +196,15 @@ def test_finish_readers_counts_what_a_callback_thread_still_holds(pair):
     pub = B.publisher(B.keys.state, LeverState, reliable=True)
     after = B.publisher(f"{B.keys.prefix}/probe", Event, reliable=True)
     assert pub.wait_matching(10.0) and after.wait_matching(10.0)
-    for i in range(n):
-        pub.put(state(i * 1e-3))
-    after.put(Event(kind="probe"))  # behind the n on the same link
-    assert probe.wait(30.0)
-    assert A.stats.get(A.keys.state).received < n  # arrived, not yet counted
-    assert not A.finish_readers(0.2)  # the callback thread is still held
-    release.set()
+    try:
+        for i in range(n):
+            pub.put(state(i * 1e-3))
+        after.put(Event(kind="probe"))  # behind the n on the same link
+        assert probe.wait(30.0)
+        assert A.stats.get(A.keys.state).received < n  # arrived, not yet counted
+        assert not A.finish_readers(0.2)  # the callback thread is still held
+    finally:
+        release.set()  # Zenoh's callback threads are not daemons: a held one would hang exit
     assert A.finish_readers(30.0)
     assert A.stats.get(A.keys.state).received == n and len(got) == n
     assert got == sorted(got)  # in order, none twice
