@@ -371,7 +371,9 @@ class RealtimeLink(_BusLink):
         self._state: LatestValue[LeverState] = LatestValue()
         self._states = self.bus.on_message(self.bus.keys.state, LeverState, self._on_state)
         self._sent_wall: dict[float, float] = {}
-        """Request time t_s -> perf_counter() when it was sent (the newest 1000)."""
+        """Request time t_s -> perf_counter() when it was sent (the newest 1000). The host's
+        loop adds to it and the scene reader's thread takes from it: under `_sent_lock`."""
+        self._sent_lock = threading.Lock()
         self._lag_s: list[float] = []
         self._scene: LatestValue[HapticScene] = LatestValue()
         self._scenes = self.bus.on_message(self.bus.keys.scene, HapticScene, self._on_scene)
@@ -393,7 +395,8 @@ class RealtimeLink(_BusLink):
         self._scene.put(scene)
         if self.device is not None:
             self.device.on_scene(scene, key)
-        sent = self._sent_wall.pop(scene.t_s, None)
+        with self._sent_lock:
+            sent = self._sent_wall.pop(scene.t_s, None)
         if sent is not None:
             self._lag_s.append(time.perf_counter() - sent)
             if len(self._lag_s) > 200_000:
@@ -411,9 +414,11 @@ class RealtimeLink(_BusLink):
             self._lease.renew()
         req = self._publish_inputs(step, t_s, pt, intent, cues_on)
         if req is not None:
-            self._sent_wall[t_s] = time.perf_counter()
-            if len(self._sent_wall) > 1000:
-                del self._sent_wall[next(iter(self._sent_wall))]
+            with self._sent_lock:  # (unlocked, a CI run's host died: "dictionary changed size
+                # during iteration", the scene thread's pop inside the oldest-key lookup)
+                self._sent_wall[t_s] = time.perf_counter()
+                if len(self._sent_wall) > 1000:
+                    del self._sent_wall[next(iter(self._sent_wall))]
             self._req.put(req, t_s=t_s)
         scene = self._scene.latest()
         if scene is not None:
