@@ -60,8 +60,8 @@ def test_realtime_short_mission_at_a_speed_factor_completes():
     assert s["phases_reached"] == ["takeoff", "climb", "cruise", "descent", "approach"]
     # paced by the wall clock: at 10x, 136 s of flight take over 13 s
     assert s["wall_time_s"] >= s["sim_time_s"] / 10.0 * 0.9
-    for case in ("a", "c", "e"):
-        assert s["time_in_flow_case_s"][case] > 0
+    for case in ("a", "c", "e"):  # (1 of 12 under the flake hunt's hogs had one at 0.0 s)
+        assert s["time_in_flow_case_s"][case] > 0, (case, s["time_in_flow_case_s"], s)
 
 
 def test_realtime_recording_keeps_a_scene_only_when_its_content_changes(tmp_path):
