@@ -139,8 +139,6 @@ class _Reader(Generic[T]):
         self.kind = kind
         self._stats = stats
         self._stats_key = stats_key
-        self._drained = threading.Event()
-        """Set once Zenoh is done with a callback reader's handler (after its last sample)."""
         origin = zenoh.Locality.REMOTE if remote_only else None
         self._sub = session.declare_subscriber(key, handler, allowed_origin=origin)
 
@@ -163,11 +161,10 @@ class _Reader(Generic[T]):
         with contextlib.suppress(zenoh.ZError):
             self._sub.undeclare()
 
-    def finish(self, timeout_s: float) -> bool:
-        """Undeclare, and wait until every sample Zenoh had taken in for this reader has been
-        decoded and counted; False if that took longer than `timeout_s`. Here: nothing is
-        decoded on Zenoh's side (a callback reader's thread is: CallbackReader.finish)."""
-        self.undeclare()
+    def drained(self, timeout_s: float) -> bool:
+        """After `undeclare`: wait until every sample Zenoh had taken in for this reader has
+        been decoded and counted; False if that took longer than `timeout_s`. Here at once:
+        nothing is decoded on Zenoh's side (a callback reader's thread is: CallbackReader)."""
         return True
 
 
@@ -225,18 +222,18 @@ class CallbackReader(_Reader[T]):
         direct: bool = False,
     ) -> None:
         self._cb = callback
-        # drop: Zenoh calls it once the handler is done, after the callback's last sample
+        self._drained = threading.Event()
+        """Set by the handler's drop: Zenoh calls it after the callback's last sample."""
         handler = zenoh.handlers.Callback(self._on_sample, self._on_drop, indirect=not direct)
         super().__init__(session, key, kind, stats, handler, remote_only, stats_key)
 
     def _on_drop(self) -> None:
         self._drained.set()
 
-    def finish(self, timeout_s: float) -> bool:
-        """Undeclare, and wait until the callback's thread has gone through every sample it
-        held (it goes on after the undeclare; Zenoh calls the handler's drop after the last);
-        False if that took longer than `timeout_s`."""
-        self.undeclare()
+    def drained(self, timeout_s: float) -> bool:
+        """After `undeclare`: wait until the callback's thread has gone through every sample
+        it held (it goes on after the undeclare); False if that took longer than
+        `timeout_s`."""
         return self._drained.wait(timeout_s)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:

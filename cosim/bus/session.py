@@ -77,7 +77,7 @@ class Bus:
             reader.undeclare()
         done = True
         for reader in self._readers:
-            done = reader.finish(max(0.0, deadline - time.monotonic())) and done
+            done = reader.drained(max(0.0, deadline - time.monotonic())) and done
         return done
 
     def _track(self, reader: R) -> R:
