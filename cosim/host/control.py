@@ -4,6 +4,7 @@ drives (Commands on cmd/*, its virtual lever's intents on lever/intent)."""
 
 from __future__ import annotations
 
+import logging
 import subprocess
 import threading
 import time
@@ -22,8 +23,14 @@ from cosim.host.links import LockstepLink, RealtimeLink
 from cosim.host.processes import BusOptions
 from cosim.host.seq_streams import SeqStreams
 
+log = logging.getLogger("cosim.host")
+
 LEVER_UP_S = 60.0
 """How long the host waits for its lever controller (a cold start compiles the kernel)."""
+LEVER_READY_S = 10.0
+"""Real time with the simulated lever: how long the host then waits for the first state it
+would fly (`RealtimeLink.wait_ready`) before it starts the run's clock anyway (the fail-safe
+flies until the lever answers, as on any loss)."""
 
 
 def open_host_bus(run_id: str, mode: str, opts: BusOptions) -> tuple[Bus, str]:
@@ -147,6 +154,12 @@ def start(
             info["web_url"] = f"http://127.0.0.1:{web_port}"
             info["web_pid"] = procs[-1].pid
         wait_for_lever(link, lever_proc, endpoint)
+        if isinstance(link, RealtimeLink) and not external:
+            # the run's clock starts once the lever's state would be flown (a real device
+            # connects when its user starts it: until then its run flies the fail-safe)
+            why = link.wait_ready(LEVER_READY_S)
+            if why:
+                log.warning("the run starts on the fail-safe: %s after %g s", why, LEVER_READY_S)
         return BusRun(bus, link, RunControl(bus, web_lever), info)
     except BaseException:
         try:

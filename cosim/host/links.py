@@ -445,6 +445,35 @@ class RealtimeLink(_BusLink):
         self.last_state = state
         return state
 
+    def not_ready(self) -> str:
+        """Why an exchange now would not fly the lever's state ("" when it would): the
+        lever's and the device's tokens, a fresh state, the device's DeviceInfo. Read only: no
+        event, no count (the exchange judges the state itself, position included)."""
+        if not self.watch.alive():
+            return "the lever controller's liveliness token is absent"
+        if self.device is not None and not self.device.alive():
+            return f"the device's liveliness token {self.bus.keys.alive('device')} is absent"
+        self._state.latest()
+        age = self._state.age_s()
+        if self._state.last is None or age is None or age > self.stale_s:
+            return f"no lever state on {self.bus.keys.state} in the last {self.stale_s:g} s"
+        if self.device is not None and self.device.info is None:
+            return f"no DeviceInfo answer on {self.bus.keys.info} yet"
+        return ""
+
+    def wait_ready(self, timeout_s: float) -> str:
+        """Wait (wall clock) until an exchange would fly the lever's state: a real-time run
+        starts its clock only then, so that its first steps are not flown on the fail-safe
+        (measured before: every real-time run of the short mission at x10 began with
+        `lever_lost` at 0.0 s, the lever taken back at 0.7-0.9 s and its demand rate-limited
+        until 7.5 s, into the take-off roll). "" when ready, else why not at the deadline."""
+        deadline = time.monotonic() + timeout_s
+        while why := self.not_ready():
+            if time.monotonic() >= deadline:
+                return why
+            time.sleep(0.005)  # polling interval: the lever's states come at 200 Hz or more
+        return ""
+
     @property
     def healthy(self) -> bool:
         return super().healthy and (self.device is None or self.device.alive())

@@ -314,7 +314,8 @@ class _Host:
 
     def close(self, link: LeverLink | None, procs: list[subprocess.Popen]) -> None:
         """The recording first (its footer never waits on the bus), then the link, the children
-        (their process groups, within ~2 s) and the bus."""
+        (their process groups, within ~2 s), the bus's readers (their counts complete) and the
+        bus."""
         try:
             if self.recorder is not None:
                 self.recorder.close()
@@ -328,6 +329,9 @@ class _Host:
                     self.lever_stats = processes.last_json(procs[0])
                 processes.release(procs)
                 if self.control is not None:
+                    # the summary's bus counts are taken after this: every callback thread
+                    # first counts what it still holds (Bus.finish_readers, docs/bus.md)
+                    self.control.bus.finish_readers(0.5)
                     self.control.bus.close()
 
     def emergency(self, procs: list[subprocess.Popen]) -> None:

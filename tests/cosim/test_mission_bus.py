@@ -57,6 +57,10 @@ def test_realtime_short_mission_at_a_speed_factor_completes():
     r = run_mission("short", mode="realtime", speed=10.0, run_id="e-rt")
     s = r.summary
     assert s["completed"], s
+    # its clock started once the lever's state would be flown: the first step flew the lever,
+    # not the fail-safe (before: `lever_lost` at 0.0 s in every real-time run)
+    link = [(e.t_s, e.kind) for e in r.events if e.kind.startswith("lever_")]
+    assert link[:1] == [(0.0, "lever_link_up")], link
     assert s["phases_reached"] == ["takeoff", "climb", "cruise", "descent", "approach"]
     # paced by the wall clock: at 10x, 136 s of flight take over 13 s
     assert s["wall_time_s"] >= s["sim_time_s"] / 10.0 * 0.9
