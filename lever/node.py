@@ -204,17 +204,17 @@ class LeverNode:
             bus.token("device")
         else:
             self.cues = build_cues(self.p.spec)
-            self._reqs = bus.latest(k.step, LeverStep)
-            # a simulated device's states and scenes pass to and from it here directly (not
-            # Zenoh's local delivery: a callback thread woken a message); an external one's
-            self._dev_states = bus.latest(k.state, LeverState) if self.p.device != "sim" else None
+            # read by the paced loop itself, not a callback thread (docs/bus.md, the readers); a
+            # simulated device's states pass to it directly (not Zenoh's local delivery)
+            self._reqs = bus.poller(k.step, LeverStep, 4096)
+            ext = self.p.device != "sim"
+            self._dev_states = bus.poller(k.state, LeverState, 4096) if ext else None
             # the run's speed factor follows the host's (the web view's speed choice, cmd/speed)
             self._speed_new: float | None = None
             self._speed_cmds = bus.on_message(k.cmd("speed"), Command, self._on_speed)
             if self.p.device == "sim":
                 sim = self._device_factory()
-                # the scene watchdog runs on the device's own run time: held while the host
-                # is paused, as the device is
+                # its scene watchdog on the device's own run time (held while the host is paused)
                 self.protocol_device = ProtocolDevice(
                     bus,
                     sim,

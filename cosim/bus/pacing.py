@@ -49,6 +49,16 @@ def _demote(niceness: int = -5) -> None:
     _RR_THREADS.discard(threading.get_ident())
 
 
+def _promote() -> bool:
+    """The calling thread back in SCHED_RR (a demoted loop whose load fell)."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_RR, os.sched_param(RR_PRIORITY))
+    except (OSError, AttributeError):
+        return False
+    _RR_THREADS.add(threading.get_ident())
+    return True
+
+
 def refresh_other_threads(niceness: int = -5, rr: bool = True) -> None:
     """Re-apply raise_priority's treatment of the other threads (Zenoh starts a thread or two
     for each new peer link; call this now and then from a real-time loop)."""
@@ -104,8 +114,9 @@ def raise_priority(niceness: int = -5, realtime: bool = False, others_rr: bool =
     runs before every ordinary one, and Linux's real-time throttling still leaves 5 % of each
     core to the rest. Measured here on a loaded 2-core machine: pacing lateness p99 0.9 ms
     with SCHED_RR against 18 ms at nice -5. A `Pacer` whose loop keeps more than half its
-    periods busy (a host at a high speed factor) puts its thread back in the ordinary class,
-    so a saturated loop cannot hold a core. Otherwise (or if SCHED_RR is refused) a higher
+    periods busy (its CPU time; a host at a high speed factor) puts its thread back in the
+    ordinary class, so a saturated loop cannot hold a core, and back in SCHED_RR once its load
+    falls under a quarter. Otherwise (or if SCHED_RR is refused) a higher
     CFS weight (nice). `others_rr`: the process's other threads (Zenoh's) in SCHED_RR too,
     below the loop: their work is bounded by the message rate, and one preempted while it
     holds the GIL would otherwise stall the real-time loop behind it.
@@ -275,6 +286,13 @@ class Pacer:
     `spin_norm` caps the spin at that fraction of the period (the real-time host and lever
     give 0.02: at x10 their 1 ms and 0.5 ms periods spun 10 % of a core each); `set_period`
     changes the period and the spin with it (a speed change).
+
+    A loop in SCHED_RR whose body takes more than half its periods (`busy_norm`, a moving
+    average of the thread's own CPU time a period) is demoted to the ordinary class, so that a
+    saturated loop cannot hold a core; it goes back to SCHED_RR once its load falls under a
+    quarter (`demotions` counts them). CPU time, not wall time: a body preempted or waiting
+    for the GIL is not busy (measured on wall time, a few stalls under two CPU hogs demoted
+    the x10 host in 3 of 8 runs for good, and the hogs then held it to x5-x7).
     """
 
     def __init__(
@@ -295,10 +313,14 @@ class Pacer:
         self.skipped = 0
         self.lateness_s: list[float] = []
         self.busy_norm = 0.0
-        """Moving average of the fraction of a period the loop body takes."""
+        """Moving average of the fraction of a period the loop body takes (its CPU time)."""
         self.demoted = False
+        """The loop was demoted at least once (`demotions`: how many times)."""
+        self.demotions = 0
+        self._demoted_tid: int | None = None
         self._t0 = time.perf_counter()
         self._released: float | None = None
+        self._released_cpu = 0.0
         self.watch = SpeedWatch()
         """The loop's speed reached (its owner feeds it the simulated time: `watch.update`)."""
 
@@ -325,11 +347,21 @@ class Pacer:
         deadline = self._t0 + self.k * self.period_s
         now = time.perf_counter()
         if self._released is not None:
-            busy = min((now - self._released) / self.period_s, 1.0)
+            busy = min((time.thread_time() - self._released_cpu) / self.period_s, 1.0)
             self.busy_norm += 0.02 * (busy - self.busy_norm)
-            if self.busy_norm > 0.5 and threading.get_ident() in _RR_THREADS:
+            tid = threading.get_ident()
+            if self.busy_norm > 0.5 and tid in _RR_THREADS:
                 _demote()  # a saturated loop must not hold a core in the real-time class
                 self.demoted = True
+                self.demotions += 1
+                self._demoted_tid = tid
+            elif (
+                self._demoted_tid == tid
+                and self.busy_norm < 0.25
+                and tid in _SAVED  # still raised (not restored by its owner meanwhile)
+                and _promote()
+            ):
+                self._demoted_tid = None
         if deadline - now > self.spin_s:
             time.sleep(deadline - now - self.spin_s)
         while True:
@@ -345,6 +377,7 @@ class Pacer:
         if len(self.lateness_s) > 200_000:
             del self.lateness_s[:100_000]
         self._released = time.perf_counter()
+        self._released_cpu = time.thread_time()
         return late
 
     def stats(self) -> dict[str, float | int]:
@@ -358,6 +391,8 @@ class Pacer:
             "lateness_p50_ms": round(float(np.percentile(lat, 50)), 3),
             "lateness_p99_ms": round(float(np.percentile(lat, 99)), 3),
             "lateness_max_ms": round(float(lat.max()), 3),
+            "busy_norm": round(self.busy_norm, 3),
+            "demotions": self.demotions,
         }
 
 

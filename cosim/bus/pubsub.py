@@ -352,3 +352,21 @@ class PollReader(_Reader[T]):
             if msg is not None:
                 self.last, self.last_rx_s = msg, time.monotonic()
                 return msg
+
+    def latest(self) -> T | None:
+        """Every message waiting, decoded and counted; the newest valid one, or None when none
+        waited (a loop's newest value, read on its own thread: `last`, `age_s()`)."""
+        newest = None
+        while (msg := self.poll()) is not None:
+            newest = msg
+        return newest
+
+    def age_s(self) -> float | None:
+        """Seconds since `last` was polled (None: never)."""
+        return None if self.last_rx_s is None else time.monotonic() - self.last_rx_s
+
+    def undeclare(self) -> None:
+        """What still waits is decoded and counted first: an undeclared subscriber's channel
+        gives nothing more (zenoh-python 1.x: its buffered samples are dropped with it)."""
+        self.latest()
+        super().undeclare()

@@ -12,8 +12,9 @@ taken back at the next exchange, without restarting the host.
   the state the in-process `LeverController` would return, so a recording is the same.
 - Real time: every exchange publishes the request as a latest value and returns the newest
   `LeverState` the lever published on lever/state (if fresh): no waiting. `lag` statistics are
-  the wall-clock round trip host -> cue logic -> host: from sending a request to receiving the
-  scene the lever controller computed from it (labelled with the request's time).
+  the wall-clock round trip host -> cue logic -> host: from sending a request to the exchange
+  that reads the scene the lever controller computed from it (labelled with the request's
+  time; the states and scenes wait in Zenoh's FIFOs for the exchanging thread).
 
 Both also publish the step's powertrain state on host/powertrain and the pilot's intent on
 lever/intent for observers (the web view), and they count link-level events (`events`).
@@ -343,7 +344,8 @@ class RealtimeLink(_BusLink):
     """Host side of real time: publish the latest inputs, return the newest fresh lever state.
 
     A state older than `stale_s` (wall clock) or a missing token gives None (the host's
-    fail-safe takes over). `lag`: wall time from a request to the scene computed from it.
+    fail-safe takes over). `lag`: wall time from a request to the exchange that reads the scene
+    computed from it (the lever's states and scenes are read at each exchange, on its thread).
     `watch_device`: the state also passes the device checks of cosim.host.device_watch (the
     device's token, its info, one state source, the position within the stroke).
     """
@@ -369,14 +371,19 @@ class RealtimeLink(_BusLink):
         """One state source at a time (issue 15): a second one's states are refused, counted
         and never flown, until the first one has been silent for its idle time."""
         self._state: LatestValue[LeverState] = LatestValue()
-        self._states = self.bus.on_message(self.bus.keys.state, LeverState, self._on_state)
+        # the lever's states and scenes wait in Zenoh's FIFOs and are read on the exchanging
+        # thread, every exchange (`_read_inputs`): a callback thread of zenoh-python's stays in
+        # the ordinary class while the exchanging thread is in SCHED_RR, and under load it
+        # fell behind by seconds, so the host flew states that old (measured at x10 under two
+        # CPU hogs: the flown states' stamps 36 s of flight behind in one run, p50)
+        self._states = self.bus.poller(self.bus.keys.state, LeverState, 8192)
         self._sent_wall: dict[float, float] = {}
         """Request time t_s -> perf_counter() when it was sent (the newest 1000). The host's
         loop adds to it and the scene reader's thread takes from it: under `_sent_lock`."""
         self._sent_lock = threading.Lock()
         self._lag_s: list[float] = []
         self._scene: LatestValue[HapticScene] = LatestValue()
-        self._scenes = self.bus.on_message(self.bus.keys.scene, HapticScene, self._on_scene)
+        self._scenes = self.bus.poller(self.bus.keys.scene, HapticScene, 8192)
 
     def _on_state(self, state: LeverState, key: str) -> None:
         if self.device is not None:
@@ -402,6 +409,25 @@ class RealtimeLink(_BusLink):
             if len(self._lag_s) > 200_000:
                 del self._lag_s[:100_000]
 
+    def _read_inputs(self) -> None:
+        """Everything the lever sent since the last call, in order: each state through the
+        gate and the device checks, each scene."""
+        states, scenes = self._states, self._scenes
+        key_state, key_scene = self.bus.keys.state, self.bus.keys.scene
+        while (state := states.poll()) is not None:
+            self._on_state(state, key_state)
+        while (scene := scenes.poll()) is not None:
+            self._on_scene(scene, key_scene)
+
+    def pump(self) -> None:
+        """Read (and count) what waits for the link: a host that is not exchanging (paused)
+        calls this now and then, so that the FIFOs never fill (a full one stops Zenoh's
+        reading from the lever)."""
+        self._read_inputs()
+        scene = self._scene.latest()
+        if scene is not None:
+            self.last_scene = scene
+
     def exchange(
         self,
         step: int,
@@ -412,6 +438,7 @@ class RealtimeLink(_BusLink):
     ) -> LeverState | None:
         if self._lease is not None:
             self._lease.renew()
+        self._read_inputs()
         req = self._publish_inputs(step, t_s, pt, intent, cues_on)
         if req is not None:
             with self._sent_lock:  # (unlocked, a CI run's host died: "dictionary changed size
@@ -448,7 +475,9 @@ class RealtimeLink(_BusLink):
     def not_ready(self) -> str:
         """Why an exchange now would not fly the lever's state ("" when it would): the
         lever's and the device's tokens, a fresh state, the device's DeviceInfo. Read only: no
-        event, no count (the exchange judges the state itself, position included)."""
+        event (the exchange judges the state itself, position included); what the lever sent
+        is read and counted, as an exchange does."""
+        self._read_inputs()
         if not self.watch.alive():
             return "the lever controller's liveliness token is absent"
         if self.device is not None and not self.device.alive():

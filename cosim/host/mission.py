@@ -36,7 +36,6 @@ from cosim.contracts.errors import UserError
 from cosim.contracts.keys import keys
 from cosim.contracts.messages import (
     AircraftState,
-    Command,
     Event,
     HapticScene,
     LeverIntent,
@@ -314,8 +313,7 @@ class _Host:
 
     def close(self, link: LeverLink | None, procs: list[subprocess.Popen]) -> None:
         """The recording first (its footer never waits on the bus), then the link, the children
-        (their process groups, within ~2 s), the bus's readers (their counts complete) and the
-        bus."""
+        (their process groups, within ~2 s), the bus's readers (counted out) and the bus."""
         try:
             if self.recorder is not None:
                 self.recorder.close()
@@ -328,9 +326,7 @@ class _Host:
                 if procs:
                     self.lever_stats = processes.last_json(procs[0])
                 processes.release(procs)
-                if self.control is not None:
-                    # the summary's bus counts are taken after this: every callback thread
-                    # first counts what it still holds (Bus.finish_readers, docs/bus.md)
+                if self.control is not None:  # the summary's counts complete (docs/bus.md)
                     self.control.bus.finish_readers(0.5)
                     self.control.bus.close()
 
@@ -349,20 +345,17 @@ class _Host:
         for c in control.commands():  # known names only (RunControl refuses the rest)
             if self.recorder is not None:
                 self.recorder.write(control.command_key(c.name), t_s, c)
-            self._command(c, t_s)
+            apply_command(self, c, t_s)
         for ev in control.pop_events():
             self._event(t_s, ev.kind, ev.detail)
-
-    def _command(self, c: Command, t_s: float) -> None:
-        apply_command(self, c, t_s)
 
     def _refused(self, name: str, why: str) -> None:
         if self.control is not None:
             self.control.bus.stats.refused(self.keys.cmd(name), why)
 
     def _control(self, control: RunControl, loop: _Loop, t_s: float) -> None:
-        """Run control and the virtual lever: its first intent takes the lever from the pilot;
-        while paused, wait here (the lockstep link keeps reading what waits for it)."""
+        """Run control and the virtual lever (its first intent takes the lever from the pilot);
+        while paused, wait here (the link reads what waits for it: `pump`)."""
         self._commands(control, t_s)
         web = control.web_intent()
         if web is not None and not self.web_pilot:

@@ -351,6 +351,56 @@ def test_priority_is_raised_demoted_when_saturated_and_restored(start):
     assert out["restored"] == (ordinary, True)
 
 
+def test_a_demoted_loop_is_promoted_again_and_a_wait_is_not_busy():
+    """`busy_norm` is the loop's own CPU time a period: a body that sleeps 75 % of each period
+    (preempted, or waiting for the GIL, is the same: no CPU) stays in SCHED_RR; a body that
+    computes 75 % is demoted, and once it computes 5 % it is back in SCHED_RR."""
+    import os
+    import threading
+
+    from cosim.bus.pacing import Pacer, raise_priority, restore_priority
+
+    out: dict = {}
+
+    def spin(s: float) -> None:
+        t = time.perf_counter()
+        while time.perf_counter() - t < s:
+            pass
+
+    def body():
+        out["granted"] = raise_priority(realtime=True)
+        pace = Pacer(0.002)
+        for _ in range(150):  # waiting 1.5 ms of every 2 ms: not busy
+            time.sleep(0.0015)
+            pace.wait()
+        out["waiting"] = (pace.demotions, round(pace.busy_norm, 3), os.sched_getscheduler(0))
+        for _ in range(400):  # computing 1.5 ms of every 2 ms: saturated
+            spin(0.0015)
+            pace.wait()
+            if pace.demotions:
+                break
+        out["saturated"] = (pace.demotions, os.sched_getscheduler(0))
+        for _ in range(400):  # computing 0.1 ms of every 2 ms: light again
+            spin(0.0001)
+            pace.wait()
+            if os.sched_getscheduler(0) == os.SCHED_RR:
+                break
+        out["light"] = (pace.demotions, round(pace.busy_norm, 3), os.sched_getscheduler(0))
+        restore_priority()
+
+    th = threading.Thread(target=body)
+    th.start()
+    th.join(START_S)  # a hang guard
+    assert not th.is_alive(), "the loop's thread did not end"
+    if out["granted"] != "rr":
+        pytest.skip(f"SCHED_RR not allowed here ({out['granted'] or 'nothing'} granted)")
+    demotions, busy, policy = out["waiting"]
+    assert demotions == 0 and busy < 0.25 and policy == os.SCHED_RR, out
+    assert out["saturated"] == (1, os.SCHED_OTHER), out
+    demotions, busy, policy = out["light"]
+    assert demotions == 1 and busy < 0.25 and policy == os.SCHED_RR, out
+
+
 @pytest.mark.bus
 @pytest.mark.parallel  # judges no timing
 def test_a_realtime_loop_moves_zenohs_threads_and_never_the_programs():

@@ -153,7 +153,8 @@ def test_host_side_survives_and_counts_every_bad_payload():
         targets = {k.reply: LeverReply, k.state: LeverState, k.scene: HapticScene}
 
         def counted(keys) -> bool:
-            lock.pump()  # lockstep's replies wait in a channel the host reads: read them
+            lock.pump()  # the replies, states and scenes wait in channels the host reads (at
+            rt.pump()  # each exchange, or now and then while paused): read them
             return all(bus.stats.get(t).rejected >= N for t in keys)
 
         _attack(ep, "fz", targets, until=lambda: counted(targets))

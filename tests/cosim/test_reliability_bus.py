@@ -49,12 +49,16 @@ def _count(reasons: dict[str, int], fragments: str) -> int:
     return sum(n for r, n in reasons.items() if any(f in r for f in fragments.split("|")))
 
 
-def _host_counted(host_bus: list, done, timeout_s: float = 60.0) -> bool:
+def _host_counted(host_bus: list, done, timeout_s: float = 60.0, pump=None) -> bool:
     """Until `done(keys)` holds for the host's own counts (its bus's statistics, read in this
     process): the run may end only once what was sent has arrived (it is 0.8 s of wall time
-    at x10; messages still in flight then would be missing from its summary)."""
+    at x10; messages still in flight then would be missing from its summary). `pump`: the
+    real-time link's, called meanwhile from the host's thread (the link reads the lever's
+    states and scenes at each exchange, as a paused host's pump does)."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
+        if pump is not None:
+            pump()
         if done(host_bus[0].stats.snapshot()["keys"]):
             return True
         time.sleep(0.01)  # polling interval of this wait
@@ -89,6 +93,15 @@ def test_a_thousand_decodable_invalid_messages_are_counted_by_reason_and_the_run
         return bus, endpoint
 
     monkeypatch.setattr(control, "open_host_bus", capture)
+    links: list = []  # the host's real-time link, to read what waits for it
+    real_start = control.start
+
+    def start_capture(*args, **kwargs):
+        run = real_start(*args, **kwargs)
+        links.append(run.link)
+        return run
+
+    monkeypatch.setattr(control, "start", start_capture)
 
     def on_start(info: dict) -> None:
         atk = open_bus(BusConfig(run=info["run"], connect=(info["bus_endpoint"],)))
@@ -141,9 +154,10 @@ def test_a_thousand_decodable_invalid_messages_are_counted_by_reason_and_the_run
             pub.put(HapticScene(cues=("warp_drive",)))
         # in flight (on the host's thread: the run waits here), until the host counted them
         during = {(p, f): n for (p, f), n in SENT.items() if p in ("lever/state", "lever/scene")}
-        assert _host_counted(  # refused on arrival, by the link's readers
+        assert _host_counted(  # refused as the link reads them
             host_bus,
             lambda keys: all(_count(_reasons(keys, p), f) >= n for (p, f), n in during.items()),
+            pump=links[0].pump,
         ), host_bus[0].stats.snapshot()["keys"]
         sent_during.set()
 
