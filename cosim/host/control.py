@@ -53,7 +53,13 @@ def open_host_bus(run_id: str, mode: str, opts: BusOptions) -> tuple[Bus, str]:
     try:
         return open_bus(config(endpoint)), endpoint
     except UserError:
-        raise
+        if opts.listen or not realtime_free:
+            raise
+        # the well-known port was taken between the look and the bind (another run started
+        # at the same moment): any free port (measured: two real-time tests at once on the
+        # xdist workers, one of them failed "Address already in use" on 7447)
+        endpoint = f"tcp/127.0.0.1:{processes.free_port()}"
+        return open_bus(config(endpoint)), endpoint
     except Exception as exc:  # taken in the meantime: any free port
         if opts.listen:
             raise UserError(f"--listen {opts.listen}: cannot listen there ({exc})") from None

@@ -9,6 +9,7 @@ import itertools
 import pytest
 
 from cosim.host.recording import read_recording
+from tests.conftest import free_port
 
 pytestmark = pytest.mark.bus
 
@@ -65,7 +66,9 @@ def test_lockstep_with_custom_cue_settings_equals_in_process(tmp_path):
 
 
 def test_realtime_mission_reports_lag(tmp_path):
-    r = mission.run_mission("short", mode="realtime", speed=1.0, max_time_s=1.5)
+    r = mission.run_mission(
+        "short", mode="realtime", speed=1.0, max_time_s=1.5, listen=f"tcp/127.0.0.1:{free_port()}"
+    )
     bus = r.summary["bus"]
     assert bus["rejections"] == 0
     link = bus["link"]

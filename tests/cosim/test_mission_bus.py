@@ -6,8 +6,15 @@ import pytest
 
 from cosim.host.mission import run_mission
 from cosim.host.recording import read_recording
+from tests.conftest import free_port
 
 pytestmark = [pytest.mark.bus, pytest.mark.slow]
+
+
+def _own_port() -> str:
+    """A loopback endpoint of the test's own (a real-time host otherwise takes 7447 when free:
+    two such tests at once on the xdist workers raced for it)."""
+    return f"tcp/127.0.0.1:{free_port()}"
 
 
 LINK_EVENTS = {"lever_link_up", "lever_link_down"}
@@ -54,7 +61,7 @@ def test_lockstep_short_mission_completes_and_equals_in_process(tmp_path):
 
 def test_realtime_short_mission_at_a_speed_factor_completes():
     """Slow: the short mission in real time (at a speed factor) with a lever process."""
-    r = run_mission("short", mode="realtime", speed=10.0, run_id="e-rt")
+    r = run_mission("short", mode="realtime", speed=10.0, run_id="e-rt", listen=_own_port())
     s = r.summary
     assert s["completed"], s
     # its clock started once the lever's state would be flown: the first step flew the lever,
@@ -84,6 +91,7 @@ def test_realtime_recording_keeps_a_scene_only_when_its_content_changes(tmp_path
     run_mission(
         "short",
         mode="realtime",
+        listen=_own_port(),
         speed=10.0,
         max_time_s=40.0,
         run_id="e-rt-scenes",
@@ -142,6 +150,7 @@ def test_run_control_and_virtual_lever_from_the_bus():
         r = run_mission(
             "short",
             mode="realtime",
+            listen=_own_port(),
             speed=10.0,
             max_time_s=40.0,
             run_id="e-ctl",
@@ -196,6 +205,7 @@ def test_lever_killed_mid_run_the_host_flies_on_fail_safe(tmp_path):
     r = run_mission(
         "short",
         mode="realtime",
+        listen=_own_port(),
         speed=10.0,
         max_time_s=60.0,
         run_id="e-kill",
@@ -273,6 +283,7 @@ def test_reset_and_scenario_choice_from_the_bus_start_over(tmp_path):
         r = run_mission(
             "short",
             mode="realtime",
+            listen=_own_port(),
             speed=10.0,
             max_time_s=25.0,
             run_id="e-reset",

@@ -18,6 +18,7 @@ from cosim.contracts import messages
 from cosim.contracts.messages import Command, HapticScene, LeverIntent, LeverState
 from cosim.host import control, links, mission
 from cosim.host.recording import read_recording
+from tests.conftest import free_port
 from tests.cosim.busutil import wait_for
 from tests.cosim.test_recording import _state as _recorded_state
 
@@ -165,7 +166,7 @@ def test_a_thousand_decodable_invalid_messages_are_counted_by_reason_and_the_run
     try:
         r = mission.run_mission(
             "short", mode="realtime", speed=10.0, max_time_s=8.0, on_start=on_start,
-            observer=forge, record=tmp_path / "r.mcap",
+            observer=forge, record=tmp_path / "r.mcap", listen=f"tcp/127.0.0.1:{free_port()}",
         )  # fmt: skip
     finally:
         for a in attackers:

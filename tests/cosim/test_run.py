@@ -30,6 +30,30 @@ def test_run_realtime_is_the_default_and_prints_json(capsys):
 
 
 @pytest.mark.bus
+def test_a_well_known_port_taken_at_the_last_moment_falls_back_to_a_free_one(monkeypatch):
+    """Two real-time runs started at once both find 7447 free and one binds it first: the
+    other listens on a free port instead of failing (a flake hunt's two runs at once: one
+    failed with "Address already in use"). The well-known port is replaced here by one this
+    test holds, and the look before the bind says it is free."""
+    import socket
+
+    from cosim.host import control, processes
+
+    held = socket.socket()
+    held.bind(("127.0.0.1", 0))
+    held.listen()
+    port = held.getsockname()[1]
+    monkeypatch.setattr(control, "DEFAULT_PORT", port)
+    monkeypatch.setattr(processes, "port_free", lambda p: True)
+    try:
+        bus, endpoint = control.open_host_bus("fb", "realtime", processes.BusOptions())
+        bus.close()
+    finally:
+        held.close()
+    assert endpoint.startswith("tcp/127.0.0.1:") and endpoint != f"tcp/127.0.0.1:{port}"
+
+
+@pytest.mark.bus
 @pytest.mark.slow
 def test_run_starts_the_web_view_and_prints_its_url(tmp_path):
     """Slow: a `cosim run` process with its lever process and web view, until the view answers."""
@@ -161,7 +185,7 @@ def test_run_keeps_its_keys_under_its_run_id(capsys):
     # (here the simulated one, behind the protocol) all use flightdeck/<ID>/
     code = main(
         ["run", "short", "--run", "lab2", "--speed", "10", "--no-web", "--no-record", "--json",
-         "--max-time", "5"]
+         "--max-time", "5", "--listen", f"tcp/127.0.0.1:{free_port()}"]
     )  # fmt: skip
     assert code == 0
     s = json.loads(capsys.readouterr().out)
