@@ -24,6 +24,11 @@ _RR_THREADS: set[int] = set()
 """Threads raise_priority put in SCHED_RR (a Pacer demotes its thread if the loop saturates)."""
 _SAVED: dict[int, tuple[int, int]] = {}
 """Thread -> (scheduling policy, niceness) before raise_priority, for restore_priority."""
+_DEMOTED: set[int] = set()
+"""Threads a Pacer demoted (a later Pacer of the same thread, a new flight's, may promote)."""
+_CLASS_LOCK = threading.Lock()
+"""Held while a thread is promoted and while its owner puts it back (the lease's watchdog is
+another thread): a thread put back is never promoted after."""
 
 
 def _ordinary_policy(saved: tuple[int, int] | None) -> int:
@@ -143,10 +148,12 @@ def raise_priority(niceness: int = -5, realtime: bool = False, others_rr: bool =
 
 def restore_priority() -> None:
     """Put the calling thread back where it was before raise_priority."""
-    saved = _SAVED.pop(threading.get_ident(), None)
-    _RR_THREADS.discard(threading.get_ident())
-    if saved is not None:
-        _set_ordinary(saved[1], _ordinary_policy(saved))
+    with _CLASS_LOCK:
+        saved = _SAVED.pop(threading.get_ident(), None)
+        _RR_THREADS.discard(threading.get_ident())
+        _DEMOTED.discard(threading.get_ident())
+        if saved is not None:
+            _set_ordinary(saved[1], _ordinary_policy(saved))
 
 
 def _thread_ids() -> list[int]:
@@ -191,12 +198,14 @@ def realtime_scope(enabled: bool = True) -> Iterator[str]:
     try:
         yield granted
     finally:
-        _SAVED.pop(ident, None)
-        _RR_THREADS.discard(ident)
-        if saved is not None:
-            _SAVED[ident] = saved
-        if was_rr:
-            _RR_THREADS.add(ident)
+        with _CLASS_LOCK:
+            _SAVED.pop(ident, None)
+            _RR_THREADS.discard(ident)
+            _DEMOTED.discard(ident)
+            if saved is not None:
+                _SAVED[ident] = saved
+            if was_rr:
+                _RR_THREADS.add(ident)
         # put back: the caller, Zenoh's threads, and the threads started meanwhile (the
         # caller's, in its class; Zenoh's, in theirs); the program's other threads were not
         # moved, and any change they made meanwhile is theirs
@@ -252,11 +261,12 @@ class PriorityLease:
                 self.release()
 
     def release(self) -> None:
-        with self._lock:
+        with self._lock, _CLASS_LOCK:
             native, self._native = self._native, None
             if native is None:
                 return
             _RR_THREADS.discard(self._tid)
+            _DEMOTED.discard(self._tid)
             saved = _SAVED.pop(self._tid, None)
             if saved is not None:
                 _set_ordinary(saved[1], _ordinary_policy(saved), native)
@@ -317,7 +327,6 @@ class Pacer:
         self.demoted = False
         """The loop was demoted at least once (`demotions`: how many times)."""
         self.demotions = 0
-        self._demoted_tid: int | None = None
         self._t0 = time.perf_counter()
         self._released: float | None = None
         self._released_cpu = 0.0
@@ -352,16 +361,13 @@ class Pacer:
             tid = threading.get_ident()
             if self.busy_norm > 0.5 and tid in _RR_THREADS:
                 _demote()  # a saturated loop must not hold a core in the real-time class
+                _DEMOTED.add(tid)
                 self.demoted = True
                 self.demotions += 1
-                self._demoted_tid = tid
-            elif (
-                self._demoted_tid == tid
-                and self.busy_norm < 0.25
-                and tid in _SAVED  # still raised (not restored by its owner meanwhile)
-                and _promote()
-            ):
-                self._demoted_tid = None
+            elif tid in _DEMOTED and self.busy_norm < 0.25:
+                with _CLASS_LOCK:  # still raised (not put back by its owner meanwhile)
+                    if tid in _SAVED and _promote():
+                        _DEMOTED.discard(tid)
         if deadline - now > self.spin_s:
             time.sleep(deadline - now - self.spin_s)
         while True:

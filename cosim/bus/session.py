@@ -157,7 +157,8 @@ class Bus:
         self, key: str, kind: type[T], fifo: int, *, remote_only: bool = False
     ) -> PollReader[T]:
         """The samples on `key` wait undecoded in a FIFO of `fifo`; `poll()` decodes the next
-        one on the caller's thread (the lockstep host's wait for the lever's reply)."""
+        one on the caller's thread, `latest()` all that wait (the paced loops' readers: the
+        lockstep host's wait for the reply, the real-time link's and lever's reads)."""
         return self._track(
             PollReader(self.session, key, kind, self.stats, fifo, remote_only=remote_only)
         )

@@ -47,7 +47,8 @@ the host warns (the checker holds a device to +-10 %; the host allows for a load
 
 
 class DeviceWatch:
-    """Judges the lever states of one run's device; thread-safe (Zenoh's callbacks feed it)."""
+    """Judges the lever states of one run's device; thread-safe (the link's reads feed it, on
+    the exchanging thread or the link's idle reader; its info query runs on a thread of its own)."""
 
     def __init__(
         self,
@@ -86,7 +87,7 @@ class DeviceWatch:
         self._thread = threading.Thread(target=self._ask_info, name="device-info", daemon=True)
         self._thread.start()
 
-    # ---------------------------------------------------------------- fed by Zenoh's thread
+    # ---------------------------------- fed by Zenoh's thread (tokens) and the link's reads
 
     def _on_token(self, key: str, alive: bool) -> None:
         with self._lock:

@@ -372,18 +372,31 @@ class RealtimeLink(_BusLink):
         and never flown, until the first one has been silent for its idle time."""
         self._state: LatestValue[LeverState] = LatestValue()
         # the lever's states and scenes wait in Zenoh's FIFOs and are read on the exchanging
-        # thread, every exchange (`_read_inputs`): a callback thread of zenoh-python's stays in
-        # the ordinary class while the exchanging thread is in SCHED_RR, and under load it
-        # fell behind by seconds, so the host flew states that old (measured at x10 under two
-        # CPU hogs: the flown states' stamps 36 s of flight behind in one run, p50)
+        # thread, every exchange (`_read_inputs`; docs/bus.md, the readers): a callback thread
+        # of zenoh-python's stays in the ordinary class while the exchanging thread is in
+        # SCHED_RR, and under load it fell behind by seconds, so the host flew states that old
         self._states = self.bus.poller(self.bus.keys.state, LeverState, 8192)
         self._sent_wall: dict[float, float] = {}
         """Request time t_s -> perf_counter() when it was sent (the newest 1000). The host's
-        loop adds to it and the scene reader's thread takes from it: under `_sent_lock`."""
+        loop adds to it and the reads take from it (the idle reader's thread too): under
+        `_sent_lock`."""
         self._sent_lock = threading.Lock()
         self._lag_s: list[float] = []
         self._scene: LatestValue[HapticScene] = LatestValue()
         self._scenes = self.bus.poller(self.bus.keys.scene, HapticScene, 8192)
+        self._read_lock = threading.Lock()
+        self._read_at = time.monotonic()
+        self._idle_stop = threading.Event()
+        self._idle = threading.Thread(target=self._read_while_idle, name="link-idle", daemon=True)
+        self._idle.start()
+
+    IDLE_READ_S = 0.02
+    """While no exchange reads (the run not started yet, a prompt of `on_start`, a pause, a
+    stalled loop), a thread of the link's reads this often: the FIFOs never fill (a full one
+    would stop Zenoh's reading from the lever) and a state's arrival is known to this much."""
+    READ_MAX = 1024
+    """At most this many states (and as many scenes) a read: a peer flooding the link cannot
+    hold the exchanging thread (the rest wait for the next read)."""
 
     def _on_state(self, state: LeverState, key: str) -> None:
         if self.device is not None:
@@ -409,15 +422,32 @@ class RealtimeLink(_BusLink):
             if len(self._lag_s) > 200_000:
                 del self._lag_s[:100_000]
 
-    def _read_inputs(self) -> None:
-        """Everything the lever sent since the last call, in order: each state through the
-        gate and the device checks, each scene."""
-        states, scenes = self._states, self._scenes
-        key_state, key_scene = self.bus.keys.state, self.bus.keys.scene
-        while (state := states.poll()) is not None:
-            self._on_state(state, key_state)
-        while (scene := scenes.poll()) is not None:
-            self._on_scene(scene, key_scene)
+    def _read_inputs(self, block: bool = True) -> None:
+        """What the lever sent since the last read (up to READ_MAX of each), in order: each
+        state through the gate and the device checks, each scene. `block=False` (the
+        exchanging thread) skips the read while the idle reader is at it: the real-time thread
+        never waits for an ordinary one."""
+        if not self._read_lock.acquire(blocking=block):
+            return
+        try:
+            states, scenes = self._states, self._scenes
+            key_state, key_scene = self.bus.keys.state, self.bus.keys.scene
+            for _ in range(self.READ_MAX):
+                if (state := states.poll()) is None:
+                    break
+                self._on_state(state, key_state)
+            for _ in range(self.READ_MAX):
+                if (scene := scenes.poll()) is None:
+                    break
+                self._on_scene(scene, key_scene)
+            self._read_at = time.monotonic()
+        finally:
+            self._read_lock.release()
+
+    def _read_while_idle(self) -> None:
+        while not self._idle_stop.wait(self.IDLE_READ_S):
+            if time.monotonic() - self._read_at >= self.IDLE_READ_S:
+                self._read_inputs()
 
     def pump(self) -> None:
         """Read (and count) what waits for the link: a host that is not exchanging (paused)
@@ -438,7 +468,7 @@ class RealtimeLink(_BusLink):
     ) -> LeverState | None:
         if self._lease is not None:
             self._lease.renew()
-        self._read_inputs()
+        self._read_inputs(block=False)
         req = self._publish_inputs(step, t_s, pt, intent, cues_on)
         if req is not None:
             with self._sent_lock:  # (unlocked, a CI run's host died: "dictionary changed size
@@ -512,6 +542,9 @@ class RealtimeLink(_BusLink):
         return out + self.device.pop_events() if self.device is not None else out
 
     def close(self) -> None:
+        self._idle_stop.set()
+        self._idle.join(timeout=1.0)
+        self._read_inputs()  # what came since the last read, through the gate and the checks
         if self.device is not None:
             self.device.close()
         super().close()

@@ -368,7 +368,14 @@ def test_a_demoted_loop_is_promoted_again_and_a_wait_is_not_busy():
             pass
 
     def body():
+        out["policy0"] = os.sched_getscheduler(0)  # the ordinary class it goes back to
         out["granted"] = raise_priority(realtime=True)
+        try:
+            loops()
+        finally:
+            restore_priority()
+
+    def loops():
         pace = Pacer(0.002)
         for _ in range(150):  # waiting 1.5 ms of every 2 ms: not busy
             time.sleep(0.0015)
@@ -386,7 +393,16 @@ def test_a_demoted_loop_is_promoted_again_and_a_wait_is_not_busy():
             if os.sched_getscheduler(0) == os.SCHED_RR:
                 break
         out["light"] = (pace.demotions, round(pace.busy_norm, 3), os.sched_getscheduler(0))
-        restore_priority()
+        pace2 = Pacer(0.002)  # a new flight's Pacer on the same thread, demoted meanwhile
+        for _ in range(400):
+            spin(0.0015)
+            pace.wait()
+            if pace.demotions == 2:
+                break
+        for _ in range(5):
+            spin(0.0001)
+            pace2.wait()
+        out["next_pacer"] = (pace.demotions, os.sched_getscheduler(0))
 
     th = threading.Thread(target=body)
     th.start()
@@ -396,9 +412,10 @@ def test_a_demoted_loop_is_promoted_again_and_a_wait_is_not_busy():
         pytest.skip(f"SCHED_RR not allowed here ({out['granted'] or 'nothing'} granted)")
     demotions, busy, policy = out["waiting"]
     assert demotions == 0 and busy < 0.25 and policy == os.SCHED_RR, out
-    assert out["saturated"] == (1, os.SCHED_OTHER), out
+    assert out["saturated"] == (1, out["policy0"]), out
     demotions, busy, policy = out["light"]
     assert demotions == 1 and busy < 0.25 and policy == os.SCHED_RR, out
+    assert out["next_pacer"] == (2, os.SCHED_RR), out
 
 
 @pytest.mark.bus

@@ -132,6 +132,37 @@ def test_lockstep_lever_kill9_sigstop_and_restart_while_the_host_runs(host):
     link.close()
 
 
+def test_a_realtime_link_that_does_not_exchange_still_reads_every_state_in_order(
+    host_default_lease,
+):
+    """Before its first exchange (a prompt, the wait for the lever) nobody calls the link, yet
+    its FIFOs are read (a full one would stop Zenoh's reading from that peer: a reliable sender
+    then waits): 10,000 states, more than the FIFO holds, all counted; the newest is kept."""
+    import threading
+
+    ep, bus = host_default_lease
+    link = RealtimeLink(bus, publish_powertrain=False)
+    n = 10_000  # > the FIFO's 8,192
+    dev = open_bus(BusConfig(run="links", connect=(ep,)))
+    pub = dev.publisher(dev.keys.state, LeverState, reliable=True)
+    assert pub.wait_matching(30.0)
+
+    def send() -> None:
+        zero = dict(velocity_m_s=0.0, force_meas_N=0.0, force_ref_N=0.0, motor_force_N=0.0)
+        for i in range(n):
+            pub.put(LeverState(seq=0, t_s=i * 0.005, position_m=0.01, **zero))  # seq: the put's
+
+    sender = threading.Thread(target=send, daemon=True)  # daemon: a put that waits for good
+    sender.start()
+    counted = wait_for(lambda: bus.stats.get(bus.keys.state).received == n, 60.0)
+    sender.join(5.0)
+    assert counted and not sender.is_alive(), (bus.stats.get(bus.keys.state), sender.is_alive())
+    dev.close()
+    last = link._state.last
+    assert last is not None and last.t_s == pytest.approx((n - 1) * 0.005)
+    link.close()
+
+
 def test_realtime_exchange_measures_lag_and_survives_a_lever_kill(host):
     ep, bus = host
     link = RealtimeLink(bus)
