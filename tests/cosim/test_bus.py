@@ -380,7 +380,7 @@ def test_a_demoted_loop_is_promoted_again_and_a_wait_is_not_busy():
         for _ in range(150):  # waiting 1.5 ms of every 2 ms: not busy
             time.sleep(0.0015)
             pace.wait()
-        out["waiting"] = (pace.demotions, round(pace.busy_norm, 3), os.sched_getscheduler(0))
+        out["waiting"] = (pace.demotions, pace.busy_norm, os.sched_getscheduler(0))
         for _ in range(400):  # computing 1.5 ms of every 2 ms: saturated
             spin(0.0015)
             pace.wait()
@@ -392,7 +392,8 @@ def test_a_demoted_loop_is_promoted_again_and_a_wait_is_not_busy():
             pace.wait()
             if os.sched_getscheduler(0) == os.SCHED_RR:
                 break
-        out["light"] = (pace.demotions, round(pace.busy_norm, 3), os.sched_getscheduler(0))
+        # (unrounded: the loop stops at the first step under the threshold, 0.2496 say)
+        out["light"] = (pace.demotions, pace.busy_norm, os.sched_getscheduler(0))
         pace2 = Pacer(0.002)  # a new flight's Pacer on the same thread, demoted meanwhile
         for _ in range(400):
             spin(0.0015)
