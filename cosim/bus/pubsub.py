@@ -353,6 +353,14 @@ class PollReader(_Reader[T]):
                 self.last, self.last_rx_s = msg, time.monotonic()
                 return msg
 
+    def drain(self, handle: Callable[[T], None], max_n: int) -> None:
+        """Up to `max_n` valid messages waiting, in order, each to `handle` (invalid ones on
+        the way are counted and skipped)."""
+        for _ in range(max_n):
+            if (msg := self.poll()) is None:
+                return
+            handle(msg)
+
     def latest(self) -> T | None:
         """Every message waiting, decoded and counted; the newest valid one, or None when none
         waited (a loop's newest value, read on its own thread: `last`, `age_s()`)."""

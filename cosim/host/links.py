@@ -430,16 +430,9 @@ class RealtimeLink(_BusLink):
         if not self._read_lock.acquire(blocking=block):
             return
         try:
-            states, scenes = self._states, self._scenes
             key_state, key_scene = self.bus.keys.state, self.bus.keys.scene
-            for _ in range(self.READ_MAX):
-                if (state := states.poll()) is None:
-                    break
-                self._on_state(state, key_state)
-            for _ in range(self.READ_MAX):
-                if (scene := scenes.poll()) is None:
-                    break
-                self._on_scene(scene, key_scene)
+            self._states.drain(lambda st: self._on_state(st, key_state), self.READ_MAX)
+            self._scenes.drain(lambda sc: self._on_scene(sc, key_scene), self.READ_MAX)
             self._read_at = time.monotonic()
         finally:
             self._read_lock.release()
