@@ -61,7 +61,8 @@ def pytest_generate_tests(metafunc: pytest.Metafunc) -> None:
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """xdist (`./test` runs `--dist loadgroup`): the tests that share a module- or class-scoped
     fixture (a whole mission flown once, one browser, one Dask cluster) go to one worker, so
-    the fixture is still built once; every other test goes wherever a worker is free.
+    the fixture is still built once; every other test goes wherever a worker is free. The
+    browser tests make two groups and come last, in the order of `BROWSER_ORDER`.
 
     `parallel` (a bus test that judges no timing: `./test` runs it in phase 1, beside the
     socket-free tests) never goes
@@ -73,8 +74,8 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     ]
     if both:
         raise pytest.UsageError(
-            f"{both[0]}: marked both parallel and browser; browser tests run serially "
-            "(docs/testing.md, Phases)"
+            f"{both[0]}: marked both parallel and browser; browser tests run in phase 3, "
+            "without phase 1 (docs/testing.md, Phases)"
         )
     for item in items:
         info = getattr(item, "_fixtureinfo", None)
@@ -86,7 +87,36 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             for d in info.name2fixturedefs.get(name, ())
         )
         if shared:
-            item.add_marker(pytest.mark.xdist_group(item.nodeid.split("::")[0]))
+            item.add_marker(pytest.mark.xdist_group(_group(item)))
+    items.sort(key=_browser_rank)  # stable: all else keeps its order
+
+
+BROWSER_ORDER = (
+    "tests/web/test_browser_clock.py",
+    "tests/web/test_tlx_browser.py",
+    "tests/web/test_browser_replay.py",
+    "tests/web/test_browser_summary.py",
+    "tests/web/test_browser.py",
+)
+"""`./test`'s phase 3 runs the browser tests on 2 workers: the first file (its paused run and
+the replay of its recording, ~55 s) on one, the others in this order on the other (~60 s), so
+that the two runs which start a mission with a page open, the first file's and the last's,
+do not start together. A group a file, xdist started those two together, and each took twice
+as long (docs/testing.md, "Phases"). A browser file not listed goes last, with the others."""
+
+
+def _group(item: pytest.Item) -> str:
+    path = item.nodeid.split("::")[0]
+    if item.get_closest_marker("browser") and path != BROWSER_ORDER[0]:
+        return "browser-others"
+    return path
+
+
+def _browser_rank(item: pytest.Item) -> int:
+    if not item.get_closest_marker("browser"):
+        return 0
+    path = item.nodeid.split("::")[0]
+    return 1 + (BROWSER_ORDER.index(path) if path in BROWSER_ORDER else len(BROWSER_ORDER))
 
 
 def pytest_collection_finish(session: pytest.Session) -> None:
