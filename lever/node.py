@@ -66,6 +66,10 @@ from lever.protocol_device import ProtocolDevice, sim_info
 log = logging.getLogger("cosim.lever")
 
 NodeMode = Literal["lockstep", "realtime"]
+READ_MAX = 1024
+"""Real time: at most this many of the host's requests (and of an external device's states)
+a read of the loop: a peer flooding host/step cannot hold the paced loop (the rest wait for
+its next step; 1,000 a second is the host's rate at x10). As the host link's READ_MAX."""
 DeviceKind = Literal["sim", "external"]
 
 
@@ -373,7 +377,7 @@ class LeverNode:
                         self.speed_changes += 1
                         log.info("speed factor %g (cmd/speed)", speed)
                 if i % cue_every == 0:
-                    self._reqs.latest()
+                    self._reqs.latest(READ_MAX)
                     req = self._reqs.last
                     age = self._reqs.age_s()
                     host_ok = (
@@ -408,7 +412,7 @@ class LeverNode:
             dev.step()  # no host yet, or lost: the device's own clock (wall x speed)
             self._device_run_s += dt_dev_s
             return
-        self._reqs.latest()
+        self._reqs.latest(READ_MAX)
         req, age = self._reqs.last, self._reqs.age_s()
         # the host's clock: its newest request run on at the speed, at most one exchange on
         # (what the host simulates up to before its next request), half an exchange ahead:
@@ -451,7 +455,7 @@ class LeverNode:
         """
         assert self.cues is not None
         if self._dev_states is not None:
-            self._dev_states.latest()
+            self._dev_states.latest(READ_MAX)
             dev_state = self._dev_states.last
         else:
             dev_state = self.protocol_device.last_state

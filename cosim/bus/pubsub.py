@@ -361,12 +361,16 @@ class PollReader(_Reader[T]):
                 return
             handle(msg)
 
-    def latest(self) -> T | None:
-        """Every message waiting, decoded and counted; the newest valid one, or None when none
-        waited (a loop's newest value, read on its own thread: `last`, `age_s()`)."""
+    def latest(self, max_n: int | None = None) -> T | None:
+        """The messages waiting (at most `max_n` valid ones; None: all), decoded and counted;
+        the newest valid one read, or None when none waited (a loop's newest value, read on its
+        own thread: `last`, `age_s()`). A paced loop passes a cap, so that a peer flooding its
+        key cannot hold it; the rest waits for its next read."""
         newest = None
-        while (msg := self.poll()) is not None:
+        n = 0
+        while (max_n is None or n < max_n) and (msg := self.poll()) is not None:
             newest = msg
+            n += 1
         return newest
 
     def age_s(self) -> float | None:

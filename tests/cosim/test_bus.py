@@ -510,6 +510,27 @@ def test_poll_reader_decodes_on_the_callers_thread_and_counts_every_sample(pair)
 
 
 @pytest.mark.bus
+def test_poll_readers_latest_reads_at_most_its_cap_a_call(pair):
+    """A paced loop's read is capped (cosim lever's `READ_MAX`): ten waiting, a cap of four
+    reads the 4th, then the 8th, then the 10th, then nothing; each counted once."""
+    A, B = pair
+    sub = A.poller(A.keys.state, LeverState, 64)
+    witness = A.queue(A.keys.state, LeverState, 16)  # the same session's other subscriber
+    pub = B.publisher(B.keys.state, LeverState, reliable=True)
+    assert pub.wait_matching(10.0)
+    for i in range(10):
+        pub.put(state(0.01 * i))
+    for _ in range(10):  # all ten have reached session A (and so sub's FIFO)
+        assert witness.get(10.0) is not None
+    witness.undeclare()
+    got = [sub.latest(4), sub.latest(4), sub.latest(4), sub.latest(4)]
+    assert [None if m is None else round(m.position_m, 2) for m in got] == [0.03, 0.07, 0.09, None]
+    assert sub.last is not None and sub.last.position_m == pytest.approx(0.09)
+    assert A.stats.get(A.keys.state).received == 20  # ten each, the witness's included
+    sub.undeclare()
+
+
+@pytest.mark.bus
 def test_remote_only_leaves_out_the_sessions_own_messages(pair):
     A, B = pair
     own = A.queue(A.keys.intent, LeverState, 8, remote_only=True)
