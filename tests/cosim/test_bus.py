@@ -378,7 +378,7 @@ def test_a_demoted_loop_is_promoted_again_and_a_wait_is_not_busy():
     def loops():
         pace = Pacer(0.002)
         for _ in range(150):  # waiting 1.5 ms of every 2 ms: not busy
-            time.sleep(0.0015)
+            time.sleep(0.0015)  # the pacing loop's body: waiting, not busy
             pace.wait()
         out["waiting"] = (pace.demotions, pace.busy_norm, os.sched_getscheduler(0))
         for _ in range(400):  # computing 1.5 ms of every 2 ms: saturated
