@@ -77,6 +77,16 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             f"{both[0]}: marked both parallel and browser; browser tests run in phase 3, "
             "without phase 1 (docs/testing.md, Phases)"
         )
+    outside = [
+        i.nodeid
+        for i in items
+        if i.get_closest_marker("browser") and not i.nodeid.startswith(BROWSER_DIR)
+    ]
+    if outside:
+        raise pytest.UsageError(
+            f"{outside[0]}: a browser test outside {BROWSER_DIR}; ./test's phase 3 collects "
+            f"only {BROWSER_DIR} (docs/testing.md, Phases): move it there"
+        )
     for item in items:
         info = getattr(item, "_fixtureinfo", None)
         if info is None:
@@ -90,6 +100,11 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
             item.add_marker(pytest.mark.xdist_group(_group(item)))
     items.sort(key=_browser_rank)  # stable: all else keeps its order
 
+
+BROWSER_DIR = "tests/web/"
+"""Where every browser test lives: `./test`'s phase 3 collects only this folder (2.5 s of CPU a
+worker instead of 7 s for the whole suite, both workers at once at the phase's start); a
+browser test elsewhere is refused at collection, in every phase, so none is left out unseen."""
 
 BROWSER_ORDER = (
     "tests/web/test_browser_clock.py",
