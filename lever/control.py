@@ -18,9 +18,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from numba import njit
-
 from cosim.contracts.errors import require
+from cosim.contracts.jit import njit
 
 
 @dataclass(frozen=True, slots=True)

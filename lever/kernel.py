@@ -31,8 +31,8 @@ import os
 import time
 
 import numpy as np
-from numba import njit
 
+from cosim.contracts.jit import njit
 from lever import faults as F
 from lever.control import smc_force_N
 from lever.kernel_index import *  # noqa: F403 - the flat index names (K.P_T ...), generated

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from cosim.contracts.jit import njit
 
 
 @njit(cache=True)

@@ -25,8 +25,8 @@ import os
 import time
 
 import numpy as np
-from numba import njit
 
+from cosim.contracts.jit import njit
 from powertrain.kernel_layout import (
     BAT_CHG_MAX_W,
     BAT_DIS_MAX_W,

@@ -12,8 +12,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from cosim.contracts.jit import njit
 from powertrain.kernel_layout import (
     BAT_A1,
     BAT_AMB,

@@ -173,3 +173,25 @@ def test_load_compiles_the_one_version_every_caller_uses():
         [sys.executable, "-c", _LOAD_PROBE], capture_output=True, text=True, check=True
     ).stdout.split()
     assert out == ["1"]
+
+
+_NO_SCIPY_PROBE = """
+import sys
+import powertrain.kernel as pk
+from lever.node import NodeParams, warm_up
+pk.load()
+warm_up(NodeParams())  # both kernels loaded (or compiled) and run
+print("scipy" in sys.modules)
+import scipy.linalg  # still importable: only hidden during numba's BLAS check
+print(sys.modules["scipy.linalg"] is not None)
+"""
+
+
+@pytest.mark.process
+def test_the_kernels_load_without_scipy_and_leave_it_importable():
+    """A `cosim lever` or host process imports no SciPy (cosim/contracts/jit.py: numba's BLAS
+    check imported it, 0.13-0.21 s of every kernel process's start), and can import it after."""
+    out = subprocess.run(
+        [sys.executable, "-c", _NO_SCIPY_PROBE], capture_output=True, text=True, check=True
+    ).stdout.split()
+    assert out == ["False", "True"]
