@@ -39,7 +39,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from cosim.bus import Bus
+from cosim.bus import READ_MAX, Bus
 from cosim.bus.pacing import (
     REALTIME_SPIN_NORM,
     Pacer,
@@ -66,10 +66,6 @@ from lever.protocol_device import ProtocolDevice, sim_info
 log = logging.getLogger("cosim.lever")
 
 NodeMode = Literal["lockstep", "realtime"]
-READ_MAX = 1024
-"""Real time: at most this many of the host's requests (and of an external device's states)
-a read of the loop: a peer flooding host/step cannot hold the paced loop (the rest wait for
-its next step; 1,000 a second is the host's rate at x10). As the host link's READ_MAX."""
 DeviceKind = Literal["sim", "external"]
 
 

@@ -27,6 +27,7 @@ from cosim.bus.config import (
 )
 from cosim.bus.liveliness import LivelinessWatch
 from cosim.bus.pubsub import (
+    READ_MAX,
     CallbackReader,
     LatestReader,
     LatestValue,
@@ -46,6 +47,7 @@ __all__ = [
     "DEFAULT_PORT",
     "LOOPBACK_ANY_PORT",
     "MODES",
+    "READ_MAX",
     "Bus",
     "BusConfig",
     "BusStats",

@@ -312,6 +312,12 @@ class QueueReader(CallbackReader[T]):
                 return
 
 
+READ_MAX = 1024
+"""A paced loop's cap on one read of a key (`PollReader.latest(READ_MAX)`, `drain(.., READ_MAX)`):
+a peer flooding the key cannot hold the loop; the rest wait for its next read (1,000 a second
+is the host's request rate at x10). The real-time host's link and `cosim lever` both use it."""
+
+
 class PollReader(_Reader[T]):
     """The samples wait in Zenoh's own FIFO channel of `fifo` samples, undecoded, and `poll()`
     decodes the next valid one on the caller's thread, or returns None at once.

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from cosim.bus import Bus, BusConfig, LatestValue, open_bus
+from cosim.bus import READ_MAX, Bus, BusConfig, LatestValue, open_bus
 from cosim.bus.pacing import PriorityLease
 from cosim.contracts.errors import UserError
 from cosim.contracts.messages import (
@@ -394,9 +394,6 @@ class RealtimeLink(_BusLink):
     """While no exchange reads (the run not started yet, a prompt of `on_start`, a pause, a
     stalled loop), a thread of the link's reads this often: the FIFOs never fill (a full one
     would stop Zenoh's reading from the lever) and a state's arrival is known to this much."""
-    READ_MAX = 1024
-    """At most this many states (and as many scenes) a read: a peer flooding the link cannot
-    hold the exchanging thread (the rest wait for the next read)."""
 
     def _on_state(self, state: LeverState, key: str) -> None:
         if self.device is not None:
@@ -431,8 +428,8 @@ class RealtimeLink(_BusLink):
             return
         try:
             key_state, key_scene = self.bus.keys.state, self.bus.keys.scene
-            self._states.drain(lambda st: self._on_state(st, key_state), self.READ_MAX)
-            self._scenes.drain(lambda sc: self._on_scene(sc, key_scene), self.READ_MAX)
+            self._states.drain(lambda st: self._on_state(st, key_state), READ_MAX)
+            self._scenes.drain(lambda sc: self._on_scene(sc, key_scene), READ_MAX)
             self._read_at = time.monotonic()
         finally:
             self._read_lock.release()

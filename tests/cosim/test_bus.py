@@ -511,7 +511,7 @@ def test_poll_reader_decodes_on_the_callers_thread_and_counts_every_sample(pair)
 
 @pytest.mark.bus
 def test_poll_readers_latest_reads_at_most_its_cap_a_call(pair):
-    """A paced loop's read is capped (cosim lever's `READ_MAX`): ten waiting, a cap of four
+    """A paced loop's read is capped (`cosim.bus.READ_MAX`): ten waiting, a cap of four
     reads the 4th, then the 8th, then the 10th, then nothing; each counted once."""
     A, B = pair
     sub = A.poller(A.keys.state, LeverState, 64)
