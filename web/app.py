@@ -26,7 +26,8 @@ import viser
 
 from lever.mapping import PowerLeverMap
 from web import instruments, panels, plots, scene
-from web.app_gui import SPEEDS, build_controls, build_replay_gui
+from web.app_gui import build_controls, build_replay_gui, show_run_settings
+from web.tabs import LIGHT_BUTTON, LIGHT_SCENE_RATE_HZ, LightTabs
 from web.view import Snapshot, View
 from web.viser_loop import ViserLoop
 
@@ -126,7 +127,11 @@ class WebApp:
         self.lever_map = lever_map or view.lever_map
         self.rate_Hz = rate_Hz
         self.scene_rate_Hz = min(scene_rate_Hz or rate_Hz, rate_Hz)
-        """The 3D scene's own update rate (the plots go at `rate_Hz`)."""
+        """The 3D scene's own update rate (the plots go at `rate_Hz`), while a tab draws its
+        3D view in full (a GPU, `?full3d`, or a tab that has not said)."""
+        self.light_scene_rate_Hz = min(LIGHT_SCENE_RATE_HZ, self.scene_rate_Hz)
+        """The scene's update rate while every tab connected draws its 3D view light."""
+        self.light_tabs = LightTabs()
         self.panel_rate_Hz = min(panel_rate_Hz or PANEL_RATE_HZ, rate_Hz)
         """The figures' panels' update rate (flight, power flow, energy, cues)."""
         self.plot_rate_Hz = min(plot_rate_Hz or PLOT_RATE_HZ, rate_Hz)
@@ -162,6 +167,7 @@ class WebApp:
         self._build_scene(airfield)
         self._build_gui(title)
         self.server.on_client_connect(self._on_connect)
+        self.server.on_client_disconnect(self.light_tabs.gone)
 
     # ---- build ---------------------------------------------------------------------------------
 
@@ -314,6 +320,9 @@ class WebApp:
         self.plots = [plots.PlotStream(gui, spec, data, own_tail=False) for spec in specs]
         with data:  # the four plots' tails in one element: one update a frame, not four
             self.h_tails = gui.add_html("")
+            # clicked by a tab whose 3D view is light (web/view3d.js; web/tabs.py, scene_rate)
+            light = gui.add_button(LIGHT_BUTTON, hint="clicked by the page itself")
+            light.on_click(self.light_tabs.told)
 
     # ---- per client ----------------------------------------------------------------------------
 
@@ -408,11 +417,17 @@ class WebApp:
         self.stats.frames += 1
         self.stats.frame_times_s.append(now)
         del self.stats.frame_times_s[:-100]
-        scene = self._due("scene", self.scene_rate_Hz, now)
+        scene = self._due("scene", self.scene_rate(), now)
         plots = self._due("plots", self.plot_rate_Hz, now)
         self.viser.call(
             self._apply, snap, self._frame_html(snap, now), scene, plots, stop=self._stop
         )
+
+    def scene_rate(self) -> float:
+        """The 3D scene's update rate now: `light_scene_rate_Hz` while every tab draws its 3D
+        view light (web/tabs.py), else `scene_rate_Hz`."""
+        light = self.light_tabs.all_light(self.server.get_clients())
+        return self.light_scene_rate_Hz if light else self.scene_rate_Hz
 
     def _due(self, name: str, rate_Hz: float, now: float) -> bool:
         """True if `name`, updated at `rate_Hz`, is due in this frame: on a schedule of its own
@@ -437,7 +452,9 @@ class WebApp:
         if self._due("pictures", 5.0, now):
             out["adi"] = instruments.attitude_svg(snap)
             out["strip"] = instruments.lever_strip_svg(snap, self.lever_map)
-            out["bus"] = panels.bus_html(snap, self.mode)
+            light = self.light_tabs.all_light(self.server.get_clients())
+            rate = self.light_scene_rate_Hz if light else self.scene_rate_Hz
+            out["bus"] = panels.bus_html(snap, self.mode, (rate, light))
             out["events"] = panels.events_html(snap)
             out["summary"] = panels.summary_html(snap)
         if self._due("map", 1.0, now):
@@ -455,7 +472,7 @@ class WebApp:
             for name, content in html.items():
                 self._html(name, getattr(self, f"h_{name}"), content)
             if "bus" in html:  # at 5 Hz
-                self._show_run_settings(snap)
+                show_run_settings(self, snap)
             if plots:
                 self._render_plots(snap)
             if self.mode == "replay":
@@ -472,24 +489,6 @@ class WebApp:
                 # tab that missed its placement (a paused replay) gets it at the next frame
                 for client in self.server.get_clients().values():
                     self._follow(client, snap)
-
-    def _show_run_settings(self, snap: Snapshot) -> None:
-        """The dropdowns show the run's real speed and scenario (set from the host's events or
-        the measured rate; a value set here is not a user's choice, so nothing is published)."""
-        dd = getattr(self, "speed_dd", None)
-        if dd is not None and (speed := snap.speed) is not None and not snap.paused:
-            # the nearest listed factor if within 10 % (a measured rate), else the value itself
-            best = min(SPEEDS, key=lambda v: abs(math.log(float(v) / max(speed, 1e-3))))
-            label = best if abs(float(best) / speed - 1) <= 0.1 else f"{speed:.3g}"
-            if label not in dd.options:
-                dd.options = (*SPEEDS, label)
-            if dd.value != label:
-                dd.value = label
-        sd = getattr(self, "scenario_dd", None)
-        if sd is not None and snap.scenario and sd.value != snap.scenario:
-            if snap.scenario not in sd.options:
-                sd.options = (*sd.options, snap.scenario)
-            sd.value = snap.scenario
 
     def _render_scene(self, snap: Snapshot) -> None:
         ac = snap.aircraft

@@ -7,6 +7,7 @@ they change in the GUI goes back through `app.viser` to the loop.
 
 from __future__ import annotations
 
+import math
 from functools import partial
 from typing import Any
 
@@ -121,3 +122,22 @@ def build_replay_gui(app: Any) -> None:
         @speed.on_update
         def _(event: Any) -> None:
             rp.speed = float(speed.value)
+
+
+def show_run_settings(app: Any, snap: Any) -> None:
+    """The dropdowns show the run's real speed and scenario (set from the host's events or
+    the measured rate; a value set here is not a user's choice, so nothing is published)."""
+    dd = getattr(app, "speed_dd", None)
+    if dd is not None and (speed := snap.speed) is not None and not snap.paused:
+        # the nearest listed factor if within 10 % (a measured rate), else the value itself
+        best = min(SPEEDS, key=lambda v: abs(math.log(float(v) / max(speed, 1e-3))))
+        label = best if abs(float(best) / speed - 1) <= 0.1 else f"{speed:.3g}"
+        if label not in dd.options:
+            dd.options = (*SPEEDS, label)
+        if dd.value != label:
+            dd.value = label
+    sd = getattr(app, "scenario_dd", None)
+    if sd is not None and snap.scenario and sd.value != snap.scenario:
+        if snap.scenario not in sd.options:
+            sd.options = (*sd.options, snap.scenario)
+        sd.value = snap.scenario

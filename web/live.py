@@ -1,16 +1,45 @@
 """Attach a `View` to a run on the bus: subscribe to its keys, watch who is alive, publish controls.
 
-The only module of `web/` that talks to the bus (through `cosim.bus`). Its readers are
-callback readers and do nothing but `View.feed` (a dictionary update and a deque append), so Zenoh's
-dispatch thread is never held up and the simulation, in its own process, never waits for the view.
+The only module of `web/` that talks to the bus (through `cosim.bus`). The run's streams wait
+undecoded in Zenoh's own FIFO of each key (`Bus.poller`), and one thread of this link's,
+`web-intake`, decodes what waits every `INTAKE_PERIOD_S` and hands it to `View.feed` (a
+dictionary update and a deque append). At x10 the view takes ~5,300 messages a second: a
+callback reader wakes a Python thread of zenoh-python's for each one, and those threads took
+~0.19 of a core of `cosim web`'s ~0.43 (measured per thread, /proc, one tab at x10); polled
+in batches, the same messages cost ~0.09 (docs/web.md, "Session 38"). Zenoh's network thread
+never runs Python code, and the simulation, in its own process, never waits for the view: a
+FIFO holds `FIFO` samples (~4 s of the fastest key, lever/state, at x10), read up to `READ_MAX`
+a key a pass. A view that stops reading does not hold up a publisher
+(tests/web/test_live.py: 24,576 reliable lever states put while the view was held, three
+FIFOs' worth, all put and all read after); whatever Zenoh drops is counted as lost, by its
+sequence number, in the bus-health panel, and the run goes on. Run control (`cmd/*`: a click
+now and then, any name) keeps a callback reader.
 """
 
 from __future__ import annotations
 
-from cosim.bus import Bus, BusConfig, open_bus
+import threading
+from functools import partial
+from typing import Any
+
+from cosim.bus import READ_MAX, Bus, BusConfig, PollReader, open_bus
+from cosim.contracts.keys import EVENTS, INTENT
 from cosim.contracts.messages import Command, LeverIntent
 from web.app import Controls
 from web.view import TOPICS, View
+
+INTAKE_PERIOD_S = 0.02
+"""How often `web-intake` reads the FIFOs: the view's frames come at 25 Hz (40 ms), so a
+message is in the view at most ~20 ms after it arrived, and the read is one batch a key."""
+
+FIFO = 8192
+"""Samples a key's FIFO holds: ~4 s of lever/state (2,000 a second) at x10 (beyond it, Zenoh's
+own buffering: module docstring)."""
+
+FIRST = (EVENTS,)
+"""Read first in each pass: a run's `start` event clears the picture, so it is taken before the
+new run's samples that came behind it in the same pass (within a pass, keys are read one by one:
+an order across keys holds only to a pass, as with one callback thread a key before)."""
 
 
 class LiveLink:
@@ -20,15 +49,37 @@ class LiveLink:
         self.view = view
         self.bus = bus if bus is not None else open_bus(cfg)
         k = self.bus.keys
-        self._subs = [
-            self.bus.on_message(f"{k.prefix}/{name}", kind, self._on_msg)
-            for name, kind in TOPICS.items()
+        names = sorted(TOPICS, key=lambda n: n not in FIRST)
+        # lever/intent from other sessions only: this view's own virtual-lever intents come
+        # back from the host when they fly (its observer copy, stamped with the host's seq);
+        # read here too, they were a second counter under the one bus-health line
+        # "lever/intent (web)", and every one read as a gap of the host's seq (lost 487,300)
+        self._polls: list[tuple[PollReader[Any], str]] = [
+            (
+                self.bus.poller(
+                    f"{k.prefix}/{name}", TOPICS[name], FIFO, remote_only=name == INTENT
+                ),
+                f"{k.prefix}/{name}",
+            )
+            for name in names
         ]
-        self._subs.append(self.bus.on_message(k.cmd_all, Command, self._on_msg))
+        self._cmds = self.bus.on_message(k.cmd_all, Command, self._on_msg)
         self._watch = self.bus.watch("*", on_change=lambda key, up: view.set_peer(key, up))
         self.bus.token("web")
         self._cmd_pubs: dict[str, object] = {}
         self._intent = self.bus.publisher(k.intent, LeverIntent, reliable=True)
+        self._stop = threading.Event()
+        self._intake = threading.Thread(target=self._intake_loop, name="web-intake", daemon=True)
+        self._intake.start()
+
+    def _intake_loop(self) -> None:
+        while not self._stop.wait(INTAKE_PERIOD_S):
+            self.read()
+
+    def read(self) -> None:
+        """Decode what waits on every key (at most READ_MAX a key) into the view."""
+        for reader, key in self._polls:
+            reader.drain(partial(self.view.feed, key), READ_MAX)
 
     def _on_msg(self, msg: object, key: str) -> None:
         self.view.feed(key, msg)
@@ -56,4 +107,6 @@ class LiveLink:
         return Controls(command=self.command, intent=self.intent, scenarios=scenarios)
 
     def close(self) -> None:
+        self._stop.set()
+        self._intake.join(timeout=2.0)
         self.bus.close()

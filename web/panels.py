@@ -255,8 +255,10 @@ def summary_html(s: Snapshot) -> str:
     return f'<div id="summary" style="{_FONT}">{"".join(rows)}</div>'
 
 
-def bus_html(s: Snapshot, mode: str = "live") -> str:
-    """Peers present (liveliness), per-key message rate, age of the newest, losses, rejections."""
+def bus_html(s: Snapshot, mode: str = "live", scene: tuple[float, bool] | None = None) -> str:
+    """Peers present (liveliness), per-key message rate, age of the newest, losses, rejections;
+    `scene`: the rate the 3D scene is sent at, and whether that is the light tabs' rate (every
+    tab said it draws its 3D view light: web/app.py `WebApp.scene_rate`)."""
     if mode == "replay":
         peers = '<div id="peers">replay: no live peers</div>'
     else:
@@ -282,7 +284,11 @@ def bus_html(s: Snapshot, mode: str = "live") -> str:
         else ""
     )
     table = f'<table id="bus-health" style="width:100%;font-size:11px">{"".join(rows)}</table>'
-    return f'<div style="{_FONT}">{peers}{table}{lag}</div>'
+    sent = ""
+    if scene is not None:
+        why = "every tab draws it light" if scene[1] else "a tab draws it in full"
+        sent = f"<div>3D scene sent at <b id='scene-rate'>{scene[0]:g} Hz</b> ({why})</div>"
+    return f'<div style="{_FONT}">{peers}{table}{lag}{sent}</div>'
 
 
 def events_html(s: Snapshot) -> str:

@@ -19,9 +19,10 @@
   const RATE_HZ = +(q.get("rate3d") || 4);
   const DPR = +(q.get("dpr3d") || 0.5);
   const SHARE = +(q.get("share3d") || 0.25); // of the main thread's time, at most
+  const LABEL = "3D light (reported by the page)"; // web/tabs.py LIGHT_BUTTON
   const SKY = [[110, 160, 220], [228, 238, 248]]; // the sky's top and bottom (web/app.py SKY_RGB)
   const st = { mode: "pending", renderer: "", software: null, rate_Hz: null, dpr: null,
-    share: null, gap_ms: null, cost_ms: null, requests: 0, renders: 0, why: "" };
+    share: null, gap_ms: null, cost_ms: null, requests: 0, renders: 0, why: "", told: null };
   window.fdView3d = st;
 
   function viewerOf(el) {
@@ -113,9 +114,21 @@
     st.rate_Hz = RATE_HZ;
     st.share = SHARE;
     st.dpr = DPR;
+    tell();
     note(`3D view reduced${st.software ? " (software WebGL, no GPU)" : ""}: at most ${RATE_HZ} ` +
       `frames a second (fewer when the page is busy), ${DPR}x resolution; the panels and ` +
       "plots are not. ?full3d for full.");
+  }
+
+  function tell() {
+    // the server sends the scene at the rate a light tab draws it once every tab has said so
+    // (web/tabs.py LIGHT_BUTTON: a button in the folded "Plot samples" folder); it may mount
+    // after the 3D view, so it is looked for until found (st.told: when it was clicked)
+    const b = [...document.querySelectorAll("button")].find((e) => e.textContent.trim() === LABEL);
+    if (b) {
+      b.click();
+      st.told = performance.now();
+    } else setTimeout(tell, 500);
   }
 
   function sky(viewer, three) {

@@ -316,10 +316,10 @@ _READ = """() => { const e = document.getElementById('sim-time'); const v = wind
     sim: e ? e.textContent : null, mode3d: v ? v.mode : null,
     renders3d: v ? v.renders - window._fd.r3d : 0, cap3d: v ? v.rate_Hz : null,
     dpr3d: v ? v.dpr : null, gap3d: v ? v.gap_ms : null, cost3d: v ? v.cost_ms : null,
-    passes: window.fdPlots.stats.passes}; }"""
+    passes: window.fdPlots.stats.passes, told3d: v ? v.told !== null : false}; }"""
 """The page's counts since the probe, over the page's own interval (a busy page answers late:
-the wall time around an evaluate is not the interval counted); the 3D view's mode and the
-renders it asked for (`web/view3d.js`)."""
+the wall time around an evaluate is not the interval counted); the 3D view's mode, the
+renders it asked for and whether it told the server that it draws light (`web/view3d.js`)."""
 
 
 def _num(text: str | None) -> float | None:
@@ -411,6 +411,8 @@ def _figures(
         "web_window_s": round(dt, 1),
         # the mode measured: the light 3D view (web/view3d.js: software WebGL) or viser's full one
         f"web_3d_light_x{tag}": int(r["mode3d"] == "light"),
+        # the tab told the server so (web/tabs.py LIGHT_BUTTON): the scene came at its light rate
+        f"web_3d_told_x{tag}": int(bool(r["told3d"])),
         f"web_3d_renders_Hz_x{tag}": round(r["renders3d"] / dt, 1),
         "web_3d_rate_cap_Hz": r["cap3d"] or 0,
         "web_3d_dpr": r["dpr3d"] or 0,
@@ -451,7 +453,10 @@ def measure(
     tag = f"{speed:g}".replace(".", "_")
     # the view listens and the page is up first, then the run connects to it: the mission
     # (~180 s of wall time at x10) is measured in flight, not after a slow page has loaded
-    web = _cosim("web", "--listen", ep, "--connect", "tcp/127.0.0.1:9", "--port", str(port))
+    web = _cosim(
+        "web", "--listen", ep, "--connect", "tcp/127.0.0.1:9", "--port", str(port),
+        *os.environ.get("FD_WEB_ARGS", "").split(),
+    )  # fmt: skip
     host: subprocess.Popen | None = None
     url = f"http://127.0.0.1:{port}"
     try:

@@ -10,6 +10,7 @@ import pytest
 
 from tests.web.test_view import ac
 from web.app import PANEL_RATE_HZ, WebApp
+from web.tabs import LIGHT_SCENE_RATE_HZ, LightTabs
 
 
 def _count(rate_Hz: float, frames_Hz: float = 25.0, seconds: float = 20.0, jitter_s: float = 0.0):
@@ -69,3 +70,50 @@ def test_follow_camera_waits_for_a_tab_to_report_its_camera():
     early.camera.known = True
     WebApp._follow(None, early, snap)  # type: ignore[arg-type]
     assert early.camera.position is not None
+
+
+def _tabs_app(tabs: dict[int, object], scene_rate_Hz: float = 25.0) -> WebApp:
+    app = object.__new__(WebApp)  # the rate logic only: no viser server is started
+    app.server = SimpleNamespace(get_clients=lambda: dict(tabs))  # type: ignore[assignment]
+    app.scene_rate_Hz = scene_rate_Hz
+    app.light_scene_rate_Hz = min(LIGHT_SCENE_RATE_HZ, scene_rate_Hz)
+    app.light_tabs = LightTabs()
+    return app
+
+
+def test_the_scene_goes_at_the_light_rate_only_while_every_tab_has_said_it_draws_light():
+    """A tab in the light 3D mode clicks web/tabs.py LIGHT_BUTTON (web/view3d.js); the scene is sent at
+    8 Hz only while every connected tab has; a tab that has not said (a GPU, ?full3d, an old
+    page) keeps it at the full rate: the ablation, one untold tab among told ones."""
+    tabs: dict[int, object] = {}
+    app = _tabs_app(tabs)
+    assert app.scene_rate() == 25.0  # no tab
+    tabs[1] = _Client(1, True)
+    assert app.scene_rate() == 25.0  # a tab that has not said
+    app.light_tabs.told(SimpleNamespace(client_id=1))
+    assert app.scene_rate() == LIGHT_SCENE_RATE_HZ == 8.0
+    tabs[2] = _Client(2, True)
+    assert app.scene_rate() == 25.0  # a second tab, in full
+    app.light_tabs.told(SimpleNamespace(client_id=None))  # a click without a client: nothing
+    assert app.scene_rate() == 25.0
+    del tabs[2]
+    app.light_tabs.gone(_Client(2, True))  # type: ignore[arg-type]
+    assert app.scene_rate() == 8.0
+    del tabs[1]
+    app.light_tabs.gone(_Client(1, True))  # type: ignore[arg-type]
+    assert app.light_tabs.ids == set() and app.scene_rate() == 25.0
+    # a full rate below the light one is never raised by it
+    slow = _tabs_app({3: _Client(3, True)}, scene_rate_Hz=5.0)
+    slow.light_tabs.told(SimpleNamespace(client_id=3))
+    assert slow.scene_rate() == 5.0
+
+
+def test_the_bus_panel_says_at_what_rate_the_scene_is_sent_and_why():
+    from web.panels import bus_html
+    from web.view import View
+
+    snap = View().snapshot()
+    assert "scene-rate" not in bus_html(snap)
+    light = bus_html(snap, "live", (8.0, True))
+    assert "<b id='scene-rate'>8 Hz</b> (every tab draws it light)" in light
+    assert "(a tab draws it in full)" in bus_html(snap, "live", (25.0, False))

@@ -175,7 +175,7 @@ def live(browser):
 def test_page_loads_and_values_update_in_two_tabs(live):
     """Slow: the first test on the module's live run: it waits for the run to start and both
     tabs to show its first values (7 s idle; 32 s under another engineer's benchmark)."""
-    _, pages, _ = live
+    url, pages, _ = live
     first = [
         wait_for(p, lambda v: v["sim-time"] and v["soc"], 60, "the first values") for p in pages
     ]
@@ -194,6 +194,33 @@ def test_page_loads_and_values_update_in_two_tabs(live):
     v3 = page.evaluate("() => window.fdView3d")
     assert v3["software"] and v3["mode"] == "light" and v3["rate_Hz"] == 4, v3
     assert "3D view reduced" in page.locator("#fd-3d-note").text_content()
+    # both tabs said so (web/view3d.js clicks web/tabs.py LIGHT_BUTTON), and the server sends
+    # the scene at the light rate; a tab in full 3D (?full3d, as with a GPU) puts it back to
+    # the full rate while it is open: the ablation
+    for p in pages:
+        p.wait_for_function("() => window.fdView3d && window.fdView3d.told !== null")
+    _scene_rate(page, "8 Hz")
+    full = pages[0].context.new_page()
+    try:
+        full.goto(url + "?full3d")
+        full.wait_for_function("() => window.fdView3d && window.fdView3d.mode === 'full'")
+        _scene_rate(page, "25 Hz")
+        assert full.evaluate("() => window.fdView3d.told") is None
+    finally:
+        full.close()
+    _scene_rate(page, "8 Hz")
+    page.get_by_role("tab", name="Plots").click()  # as it was (the README's screenshot)
+
+
+def _scene_rate(page, want: str) -> None:
+    """Wait until the bus panel says the 3D scene is sent at `want` (the panel: 5 Hz; its tab is
+    opened first: an inactive tab's panel is not in the page)."""
+    page.get_by_role("tab", name="Bus health").click()
+    rate = page.locator("#scene-rate")
+    deadline = time.monotonic() + 30.0
+    while (got := rate.text_content() if rate.count() else None) != want:
+        assert time.monotonic() < deadline, f"3D scene sent at {got}, not {want}"
+        time.sleep(0.2)  # polling interval of this wait
 
 
 def test_virtual_lever_changes_the_power_demand(live):
