@@ -453,10 +453,7 @@ def measure(
     tag = f"{speed:g}".replace(".", "_")
     # the view listens and the page is up first, then the run connects to it: the mission
     # (~180 s of wall time at x10) is measured in flight, not after a slow page has loaded
-    web = _cosim(
-        "web", "--listen", ep, "--connect", "tcp/127.0.0.1:9", "--port", str(port),
-        *os.environ.get("FD_WEB_ARGS", "").split(),
-    )  # fmt: skip
+    web = _cosim("web", "--listen", ep, "--connect", "tcp/127.0.0.1:9", "--port", str(port))
     host: subprocess.Popen | None = None
     url = f"http://127.0.0.1:{port}"
     try:
