@@ -18,6 +18,7 @@ now and then, any name) keeps a callback reader.
 
 from __future__ import annotations
 
+import logging
 import threading
 from functools import partial
 from typing import Any
@@ -27,6 +28,8 @@ from cosim.contracts.keys import EVENTS, INTENT
 from cosim.contracts.messages import Command, LeverIntent
 from web.app import Controls
 from web.view import TOPICS, View
+
+log = logging.getLogger(__name__)
 
 INTAKE_PERIOD_S = 0.02
 """How often `web-intake` reads the FIFOs: the view's frames come at 25 Hz (40 ms), so a
@@ -69,12 +72,21 @@ class LiveLink:
         self._cmd_pubs: dict[str, object] = {}
         self._intent = self.bus.publisher(k.intent, LeverIntent, reliable=True)
         self._stop = threading.Event()
+        self.failed = 0
+        """Passes of `web-intake` that raised (each logged up to the third)."""
         self._intake = threading.Thread(target=self._intake_loop, name="web-intake", daemon=True)
         self._intake.start()
 
     def _intake_loop(self) -> None:
+        """Never ends on an error: one message the view cannot take is logged (the first few)
+        and the next pass goes on, as a callback reader's did (cosim.bus CallbackReader)."""
         while not self._stop.wait(INTAKE_PERIOD_S):
-            self.read()
+            try:
+                self.read()
+            except Exception:  # the view must never stop reading on one bad message
+                self.failed += 1
+                if self.failed <= 3:
+                    log.exception("web-intake: a message could not be taken into the view")
 
     def read(self) -> None:
         """Decode what waits on every key (at most READ_MAX a key) into the view."""

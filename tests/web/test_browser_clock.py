@@ -11,7 +11,6 @@ plots draw, and 20 seeks never blank one.
 
 from __future__ import annotations
 
-import os
 import random
 import time
 
@@ -167,15 +166,7 @@ def test_recording_stamps_lever_and_host_within_20_ms_across_the_pause(paused_ru
     assert within >= 0.99 and max(diffs) < 0.5, (within, max(diffs))
 
 
-X10_OPEN = (
-    "issue 23 open: in an idle fresh-clone CI run of 2026-12-24 the x10 run's host process "
-    "ended after 190 s of flight (19 s of wall time) while the page was watched, cause not "
-    "captured (the test now prints the host's exit code and stderr); it passed 6 times before "
-    "and after, alone and in a CI run; FLIGHTDECK_X10=1 runs it"
-)
-
-
-@pytest.mark.skipif(os.environ.get("FLIGHTDECK_X10") != "1", reason=X10_OPEN)
+@pytest.mark.solo  # ./test runs it alone: its x10 run takes the 2 cores
 def test_x10_run_never_clears_and_the_power_plot_covers_its_window(browser):
     """The view listens and the page is up first, then the run (x10: the default mission lasts
     ~180 s of wall time) connects to it; the page is watched for at least a minute of wall time

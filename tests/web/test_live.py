@@ -97,3 +97,35 @@ def test_a_view_that_stops_reading_never_holds_up_the_run_and_misses_nothing_uns
         release.set()
         link.close()
         host.close()
+
+
+def test_the_intake_goes_on_after_a_message_the_view_cannot_take():
+    """`View.feed` raising once (a bug of the view's on one message) is logged, and the next
+    messages still reach the view: the intake thread does not die with it."""
+    from web.live import LiveLink
+    from web.view import View
+
+    host, cfg = _pair("lv3")
+    view = View()
+    feed = view.feed
+    raised = []
+
+    def once(key, msg, wall_s=None):
+        if not raised:
+            raised.append(msg)
+            raise RuntimeError("a view bug")
+        feed(key, msg, wall_s)
+
+    view.feed = once  # type: ignore[method-assign]
+    link = LiveLink(cfg, view)
+    try:
+        pub = host.publisher(host.keys.state, LeverState, reliable=True)
+        assert pub.wait_matching(30.0)
+        for i in range(10):
+            pub.put(lv(0.005 * i, 0.0))
+        st = lambda: view.stats.get("lever/state")  # noqa: E731
+        assert wait_for(lambda: st() is not None and st().last_seq == 9, 30.0), st()
+        assert raised and link.failed == 1
+    finally:
+        link.close()
+        host.close()
