@@ -122,13 +122,19 @@
 
   function tell() {
     // the server sends the scene at the rate a light tab draws it once every tab has said so
-    // (web/tabs.py LIGHT_BUTTON: a button in the folded "Plot samples" folder); it may mount
-    // after the 3D view, so it is looked for until found (st.told: when it was clicked)
-    const b = [...document.querySelectorAll("button")].find((e) => e.textContent.trim() === LABEL);
-    if (b) {
-      b.click();
-      st.told = performance.now();
-    } else setTimeout(tell, 500);
+    // (web/tabs.py LIGHT_BUTTON: a button in the folded "Plot samples" folder). It may mount
+    // after the 3D view, and a reconnected tab (a new client id) has a new one: each button
+    // element is clicked once, looked for every second (st.told: when the last was clicked)
+    let clicked = null;
+    (function look() {
+      const b = [...document.querySelectorAll("button")].find((e) => e.textContent.trim() === LABEL);
+      if (b && b !== clicked) {
+        b.click();
+        clicked = b;
+        st.told = performance.now();
+      }
+      setTimeout(look, 1000);
+    })();
   }
 
   function sky(viewer, three) {

@@ -201,6 +201,7 @@ def test_page_loads_and_values_update_in_two_tabs(live):
         p.wait_for_function("() => window.fdView3d && window.fdView3d.told !== null")
     _scene_rate(page, "8 Hz")
     full = pages[0].context.new_page()
+    full.set_viewport_size({"width": 900, "height": 560})  # small: software WebGL in full
     try:
         full.goto(url + "?full3d")
         full.wait_for_function("() => window.fdView3d && window.fdView3d.mode === 'full'")
