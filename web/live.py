@@ -7,13 +7,14 @@ dictionary update and a deque append). At x10 the view takes ~5,300 messages a s
 callback reader wakes a Python thread of zenoh-python's for each one, and those threads took
 ~0.19 of a core of `cosim web`'s ~0.43 (measured per thread, /proc, one tab at x10); polled
 in batches, the same messages cost ~0.09 (docs/web.md, "Session 38"). Zenoh's network thread
-never runs Python code, and the simulation, in its own process, never waits for the view: a
-FIFO holds `FIFO` samples (~4 s of the fastest key, lever/state, at x10), read up to `READ_MAX`
-a key a pass. A view that stops reading does not hold up a publisher
-(tests/web/test_live.py: 24,576 reliable lever states put while the view was held, three
-FIFOs' worth, all put and all read after); whatever Zenoh drops is counted as lost, by its
-sequence number, in the bus-health panel, and the run goes on. Run control (`cmd/*`: a click
-now and then, any name) keeps a callback reader.
+never runs Python code. A FIFO holds `FIFO` samples (~4 s of the fastest key, lever/state, at
+x10), read up to `READ_MAX` a key a pass: a view stalled for up to that holds up no publisher
+and loses nothing (tests/web/test_live.py). Beyond it come Zenoh's own buffers (two FIFOs'
+worth passed alone here, and failed once under load), then Zenoh's receive side waits, and a
+reliable publisher (host/events) would wait with it. So the intake thread does nothing but
+decode and feed, and never stops on a message the view cannot take (`_take`); a message Zenoh
+drops is counted as lost, by its sequence number, in the bus-health panel. Run control
+(`cmd/*`: a click now and then, any name) keeps a callback reader.
 """
 
 from __future__ import annotations
@@ -37,12 +38,14 @@ message is in the view at most ~20 ms after it arrived, and the read is one batc
 
 FIFO = 8192
 """Samples a key's FIFO holds: ~4 s of lever/state (2,000 a second) at x10 (beyond it, Zenoh's
-own buffering: module docstring)."""
+own buffers: module docstring)."""
 
-FIRST = (EVENTS,)
-"""Read first in each pass: a run's `start` event clears the picture, so it is taken before the
-new run's samples that came behind it in the same pass (within a pass, keys are read one by one:
-an order across keys holds only to a pass, as with one callback thread a key before)."""
+LAST = (EVENTS,)
+"""Read last in each pass: a run's `start` event (a reset, in the same host process) clears the
+picture, so the old run's samples that came before it in the same pass are fed first and
+cleared with it, never carried into the new run (its soc0, fuel0, trail); the new run's
+samples that came in that pass before the event are cleared too (at most a pass, 20 ms). Keys
+are read one by one: an order across keys holds only to a pass."""
 
 
 class LiveLink:
@@ -52,7 +55,7 @@ class LiveLink:
         self.view = view
         self.bus = bus if bus is not None else open_bus(cfg)
         k = self.bus.keys
-        names = sorted(TOPICS, key=lambda n: n not in FIRST)
+        names = sorted(TOPICS, key=lambda n: n in LAST)
         # lever/intent from other sessions only: this view's own virtual-lever intents come
         # back from the host when they fly (its observer copy, stamped with the host's seq);
         # read here too, they were a second counter under the one bus-health line
@@ -73,25 +76,29 @@ class LiveLink:
         self._intent = self.bus.publisher(k.intent, LeverIntent, reliable=True)
         self._stop = threading.Event()
         self.failed = 0
-        """Passes of `web-intake` that raised (each logged up to the third)."""
+        """Messages the view could not take (`_take`: each logged up to the third)."""
         self._intake = threading.Thread(target=self._intake_loop, name="web-intake", daemon=True)
         self._intake.start()
 
     def _intake_loop(self) -> None:
-        """Never ends on an error: one message the view cannot take is logged (the first few)
-        and the next pass goes on, as a callback reader's did (cosim.bus CallbackReader)."""
         while not self._stop.wait(INTAKE_PERIOD_S):
-            try:
-                self.read()
-            except Exception:  # the view must never stop reading on one bad message
-                self.failed += 1
-                if self.failed <= 3:
-                    log.exception("web-intake: a message could not be taken into the view")
+            self.read()
 
     def read(self) -> None:
         """Decode what waits on every key (at most READ_MAX a key) into the view."""
         for reader, key in self._polls:
-            reader.drain(partial(self.view.feed, key), READ_MAX)
+            reader.drain(partial(self._take, key), READ_MAX)
+
+    def _take(self, key: str, msg: object) -> None:
+        """One message into the view. Never raises: a message the view cannot take is logged
+        (the first few) and counted in `failed`, and the pass goes on to the next one, on this
+        key and the others, as a callback reader did (cosim.bus CallbackReader)."""
+        try:
+            self.view.feed(key, msg)
+        except Exception:  # the view must never stop reading on one bad message
+            self.failed += 1
+            if self.failed <= 3:
+                log.exception("web-intake: a message on %s could not be taken into the view", key)
 
     def _on_msg(self, msg: object, key: str) -> None:
         self.view.feed(key, msg)
@@ -121,4 +128,6 @@ class LiveLink:
     def close(self) -> None:
         self._stop.set()
         self._intake.join(timeout=2.0)
+        if self._intake.is_alive():
+            log.warning("web-intake still in a pass after 2 s: the bus is closed under it")
         self.bus.close()

@@ -12,10 +12,10 @@ from typing import Any
 
 LIGHT_SCENE_RATE_HZ = 8.0
 """The 3D scene's update rate while every tab draws its 3D view light: twice what such a tab
-draws, so the state it renders is at most ~1/8 s old. Each scene update is messages the page
-must apply whether it renders or not; at the full rate (25 Hz) they were a large part of its
-script at x10 (docs/web.md, "Session 38"). A design choice from the page's cap, not fitted to a
-figure."""
+draws at its default cap (`?rate3d` changes the cap, not this), so the state it renders is at
+most ~1/8 s old. Each scene update is messages the page applies whether it renders or not: at
+x10 the page's bytes went from 76-115 kB/s to 47-56 kB/s with this rate (docs/web.md, "Session
+38"). A design choice from the page's cap, not fitted to a figure."""
 
 LIGHT_BUTTON = "3D light (reported by the page)"
 """The label of the button a tab in the light 3D mode clicks (web/view3d.js has the same)."""
@@ -29,8 +29,9 @@ class LightTabs:
         self.ids: set[int] = set()
 
     def told(self, event: Any) -> None:
-        """The button's click (a viser GuiEvent): its tab draws light."""
-        if event.client_id is not None:
+        """The button's click (a viser GuiEvent): its tab draws light (a click handled after its
+        tab has gone, `client` None, is ignored: its id would stay)."""
+        if event.client_id is not None and event.client is not None:
             self.ids.add(event.client_id)
 
     def gone(self, client: Any) -> None:

@@ -54,7 +54,8 @@ def add_server_arguments(p: argparse.ArgumentParser) -> None:
         type=float,
         default=None,
         metavar="HZ",
-        help="the 3D scene's own update rate (default: the view rate)",
+        help="the 3D scene's own update rate while a tab draws it in full (default: the view "
+        "rate); 8 Hz at most while every tab draws it light (no GPU)",
     )
     p.add_argument(
         "--panel-rate",

@@ -90,11 +90,12 @@ def test_the_scene_goes_at_the_light_rate_only_while_every_tab_has_said_it_draws
     assert app.scene_rate() == 25.0  # no tab
     tabs[1] = _Client(1, True)
     assert app.scene_rate() == 25.0  # a tab that has not said
-    app.light_tabs.told(SimpleNamespace(client_id=1))
+    app.light_tabs.told(SimpleNamespace(client_id=1, client=tabs[1]))
     assert app.scene_rate() == LIGHT_SCENE_RATE_HZ == 8.0
     tabs[2] = _Client(2, True)
     assert app.scene_rate() == 25.0  # a second tab, in full
-    app.light_tabs.told(SimpleNamespace(client_id=None))  # a click without a client: nothing
+    app.light_tabs.told(SimpleNamespace(client_id=None, client=None))  # no client: nothing
+    app.light_tabs.told(SimpleNamespace(client_id=2, client=None))  # handled after it left
     assert app.scene_rate() == 25.0
     del tabs[2]
     app.light_tabs.gone(_Client(2, True))  # type: ignore[arg-type]
@@ -104,7 +105,7 @@ def test_the_scene_goes_at_the_light_rate_only_while_every_tab_has_said_it_draws
     assert app.light_tabs.ids == set() and app.scene_rate() == 25.0
     # a full rate below the light one is never raised by it
     slow = _tabs_app({3: _Client(3, True)}, scene_rate_Hz=5.0)
-    slow.light_tabs.told(SimpleNamespace(client_id=3))
+    slow.light_tabs.told(SimpleNamespace(client_id=3, client=object()))
     assert slow.scene_rate() == 5.0
 
 

@@ -49,10 +49,11 @@ def test_the_views_own_intents_are_not_a_second_counter_under_the_hosts_copy():
         host.close()
 
 
-def test_a_view_that_stops_reading_never_holds_up_the_run_and_misses_nothing_unseen():
-    """`View.feed` held (a stalled view): a reliable publisher still puts 3 FIFOs' worth of
-    lever states (Zenoh does not wait for the view); once the view reads again it has the
-    FIFO's worth and counts the rest as lost by their sequence numbers."""
+def test_a_view_stalled_for_a_fifos_worth_holds_up_no_publisher_and_loses_nothing():
+    """`View.feed` held (a stalled view): a reliable publisher still puts a FIFO's worth of
+    lever states (~4 s of them at x10); once the view reads again, every one arrives. Beyond the
+    FIFO come Zenoh's own buffers, then its receive side waits, and a reliable publisher with it
+    (web/live.py's docstring): two FIFOs' worth passed alone here, and failed once under load."""
     from web import live
     from web.view import View
 
@@ -74,7 +75,7 @@ def test_a_view_that_stops_reading_never_holds_up_the_run_and_misses_nothing_uns
         assert pub.wait_matching(30.0)
         pub.put(lv(0.0, 0.0))
         assert held.wait(30.0)  # the intake thread is now held inside the view
-        n = 3 * live.FIFO
+        n = live.FIFO - 10  # the FIFO holds them all: the property does not hang on buffers
         done = threading.Event()
 
         def put() -> None:
@@ -83,49 +84,89 @@ def test_a_view_that_stops_reading_never_holds_up_the_run_and_misses_nothing_uns
             done.set()
 
         threading.Thread(target=put, daemon=True).start()
-        # a hang guard, not a speed figure: a FIFO that made Zenoh wait would never finish
+        # a hang guard, not a speed figure: a publisher held up by the view never finishes
         assert done.wait(120.0), "the publisher was held up by a view that stopped reading"
         release.set()
-        pub.put(lv(0.005 * (n + 1), 0.0))  # after the stall: the gap shows at its seq
         st = lambda: view.stats.get("lever/state")  # noqa: E731
-        assert wait_for(lambda: st() is not None and st().last_seq == n + 1, 60.0), st()
+        assert wait_for(lambda: st() is not None and st().last_seq == n, 60.0), st()
         s = st()
-        # seqs 0 to n + 1: each read or counted as lost (what Zenoh keeps for a stalled
-        # reader beyond its FIFO is its own buffering: here every one arrived, 24,578 of 24,578)
-        assert s.count + s.lost == n + 2, s
+        assert s.lost == 0 and s.count == n + 1, s  # seqs 0 to n, every one read
     finally:
         release.set()
         link.close()
         host.close()
 
 
-def test_the_intake_goes_on_after_a_message_the_view_cannot_take():
-    """`View.feed` raising once (a bug of the view's on one message) is logged, and the next
-    messages still reach the view: the intake thread does not die with it."""
+def test_a_runs_start_clears_the_samples_read_before_it_in_the_same_pass():
+    """A reset restarts the mission in the same host process: the old run's last samples and
+    the new run's `start` event can wait in the FIFOs together. One pass reads host/events
+    last, so the old run's samples are cleared with the picture, not carried into the new run
+    (read first, the event cleared nothing and the old run's state became the new one's)."""
+    from cosim.contracts.messages import Event, PowertrainState
+    from tests.web.test_view import pt
+    from web.live import LiveLink
+    from web.view import View
+
+    host, cfg = _pair("lv4")
+    view = View()
+    link = LiveLink(cfg, view)
+    try:
+        link._stop.set()  # the passes by hand: one read() is one pass
+        link._intake.join(5.0)
+        k = host.keys
+        pts = host.publisher(k.powertrain, PowertrainState, reliable=True)
+        events = host.publisher(k.events, Event, reliable=True)
+        probe = host.publisher(f"{k.prefix}/probe", Event, reliable=True)
+        seen = link.bus.poller(f"{k.prefix}/probe", Event, 16)
+        assert pts.wait_matching(30.0) and events.wait_matching(30.0) and probe.wait_matching(30)
+        pts.put(pt(100.0, soc=0.5))  # the old run's last state
+        events.put(Event(kind="start", detail="default"), t_s=0.0)
+        probe.put(Event(kind="probe"))  # behind both, from the same session
+        assert wait_for(lambda: seen.poll() is not None, 30.0)
+        link.read()
+        snap = view.snapshot()
+        assert snap.tracks["power"][1] == 0, snap.tracks  # the old run's sample was cleared
+        assert view.run_epoch == 1
+        pts.put(pt(0.02, soc=0.9))  # the new run's first state: its SoC at the start
+        probe.put(Event(kind="probe"))
+        assert wait_for(lambda: seen.poll() is not None, 30.0)
+        link.read()
+        assert view._soc0 == 0.9
+    finally:
+        link.close()
+        host.close()
+
+
+def test_a_message_the_view_cannot_take_stops_neither_its_key_nor_the_others():
+    """`View.feed` raising on every powertrain state (a bug of the view's; the key read first
+    in a pass): each is logged (the first few) and counted, and the pass goes on, on that key
+    and the keys read after it."""
+    from cosim.contracts.messages import PowertrainState
+    from tests.web.test_view import pt
     from web.live import LiveLink
     from web.view import View
 
     host, cfg = _pair("lv3")
     view = View()
     feed = view.feed
-    raised = []
 
-    def once(key, msg, wall_s=None):
-        if not raised:
-            raised.append(msg)
+    def broken(key, msg, wall_s=None):
+        if key.endswith("host/powertrain"):
             raise RuntimeError("a view bug")
         feed(key, msg, wall_s)
 
-    view.feed = once  # type: ignore[method-assign]
+    view.feed = broken  # type: ignore[method-assign]
     link = LiveLink(cfg, view)
     try:
+        pts = host.publisher(host.keys.powertrain, PowertrainState, reliable=True)
         pub = host.publisher(host.keys.state, LeverState, reliable=True)
-        assert pub.wait_matching(30.0)
+        assert pts.wait_matching(30.0) and pub.wait_matching(30.0)
         for i in range(10):
+            pts.put(pt(0.01 * i))
             pub.put(lv(0.005 * i, 0.0))
         st = lambda: view.stats.get("lever/state")  # noqa: E731
         assert wait_for(lambda: st() is not None and st().last_seq == 9, 30.0), st()
-        assert raised and link.failed == 1
+        assert wait_for(lambda: link.failed == 10, 30.0), link.failed
     finally:
         link.close()
         host.close()
