@@ -424,10 +424,15 @@ class WebApp:
         )
 
     def scene_rate(self) -> float:
-        """The 3D scene's update rate now: `light_scene_rate_Hz` while every tab draws its 3D
-        view light (web/tabs.py), else `scene_rate_Hz`."""
+        """The 3D scene's update rate now (`scene_sending`)."""
+        return self.scene_sending()[0]
+
+    def scene_sending(self) -> tuple[float, bool]:
+        """(the 3D scene's update rate now, whether that is the light rate):
+        `light_scene_rate_Hz` while every tab draws its 3D view light (web/tabs.py), else
+        `scene_rate_Hz`. The bus panel says both."""
         light = self.light_tabs.all_light(self.server.get_clients())
-        return self.light_scene_rate_Hz if light else self.scene_rate_Hz
+        return (self.light_scene_rate_Hz if light else self.scene_rate_Hz), light
 
     def _due(self, name: str, rate_Hz: float, now: float) -> bool:
         """True if `name`, updated at `rate_Hz`, is due in this frame: on a schedule of its own
@@ -452,9 +457,7 @@ class WebApp:
         if self._due("pictures", 5.0, now):
             out["adi"] = instruments.attitude_svg(snap)
             out["strip"] = instruments.lever_strip_svg(snap, self.lever_map)
-            light = self.light_tabs.all_light(self.server.get_clients())
-            rate = self.light_scene_rate_Hz if light else self.scene_rate_Hz
-            out["bus"] = panels.bus_html(snap, self.mode, (rate, light))
+            out["bus"] = panels.bus_html(snap, self.mode, self.scene_sending())
             out["events"] = panels.events_html(snap)
             out["summary"] = panels.summary_html(snap)
         if self._due("map", 1.0, now):

@@ -92,6 +92,7 @@ def test_the_scene_goes_at_the_light_rate_only_while_every_tab_has_said_it_draws
     assert app.scene_rate() == 25.0  # a tab that has not said
     app.light_tabs.told(SimpleNamespace(client_id=1, client=tabs[1]))
     assert app.scene_rate() == LIGHT_SCENE_RATE_HZ == 8.0
+    assert app.scene_sending() == (8.0, True)  # what the bus panel says
     tabs[2] = _Client(2, True)
     assert app.scene_rate() == 25.0  # a second tab, in full
     app.light_tabs.told(SimpleNamespace(client_id=None, client=None))  # no client: nothing
@@ -106,7 +107,7 @@ def test_the_scene_goes_at_the_light_rate_only_while_every_tab_has_said_it_draws
     # a full rate below the light one is never raised by it
     slow = _tabs_app({3: _Client(3, True)}, scene_rate_Hz=5.0)
     slow.light_tabs.told(SimpleNamespace(client_id=3, client=object()))
-    assert slow.scene_rate() == 5.0
+    assert slow.scene_sending() == (5.0, True)  # light, at the lower full rate
 
 
 def test_the_bus_panel_says_at_what_rate_the_scene_is_sent_and_why():
