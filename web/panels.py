@@ -258,7 +258,7 @@ def summary_html(s: Snapshot) -> str:
 def bus_html(s: Snapshot, mode: str = "live", scene: tuple[float, bool] | None = None) -> str:
     """Peers present (liveliness), per-key message rate, age of the newest, losses, rejections;
     `scene`: the rate the 3D scene is sent at, and whether that is the light tabs' rate (every
-    tab said it draws its 3D view light: web/app.py `WebApp.scene_rate`)."""
+    tab said it draws its 3D view light: web/app.py `WebApp.scene_sending`)."""
     if mode == "replay":
         peers = '<div id="peers">replay: no live peers</div>'
     else:

@@ -119,3 +119,14 @@ def test_the_bus_panel_says_at_what_rate_the_scene_is_sent_and_why():
     light = bus_html(snap, "live", (8.0, True))
     assert "<b id='scene-rate'>8 Hz</b> (every tab draws it light)" in light
     assert "(a tab draws it in full)" in bus_html(snap, "live", (25.0, False))
+
+
+def test_the_page_clicks_the_button_the_server_makes():
+    """web/view3d.js finds the button by its label: the two copies of it must agree (a changed
+    label would leave every tab at the full rate, silently)."""
+    from pathlib import Path
+
+    from web.tabs import LIGHT_BUTTON
+
+    js = (Path(__file__).parents[2] / "web" / "view3d.js").read_text()
+    assert f'const LABEL = "{LIGHT_BUTTON}";' in js

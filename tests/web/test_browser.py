@@ -217,11 +217,9 @@ def _scene_rate(page, want: str) -> None:
     """Wait until the bus panel says the 3D scene is sent at `want` (the panel: 5 Hz; its tab is
     opened first: an inactive tab's panel is not in the page)."""
     page.get_by_role("tab", name="Bus health").click()
-    rate = page.locator("#scene-rate")
-    deadline = time.monotonic() + 30.0
-    while (got := rate.text_content() if rate.count() else None) != want:
-        assert time.monotonic() < deadline, f"3D scene sent at {got}, not {want}"
-        time.sleep(0.2)  # polling interval of this wait
+    page.wait_for_function(
+        "w => document.getElementById('scene-rate')?.textContent === w", arg=want, timeout=30_000
+    )
 
 
 def test_virtual_lever_changes_the_power_demand(live):
