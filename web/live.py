@@ -9,11 +9,12 @@ callback reader wakes a Python thread of zenoh-python's for each one, and those 
 in batches, the same messages cost ~0.09 (docs/web.md, "Session 38"). Zenoh's network thread
 never runs Python code. A FIFO holds `FIFO` samples (~4 s of the fastest key, lever/state, at
 x10), read up to `READ_MAX` a key a pass: a view stalled for up to that holds up no publisher
-and loses nothing (tests/web/test_live.py). Beyond it come Zenoh's own buffers (two FIFOs'
-worth passed alone here, and failed once under load), then Zenoh's receive side waits, and a
-reliable publisher (host/events) would wait with it. So the intake thread does nothing but
-decode and feed, and never stops on a message the view cannot take (`_take`); a message Zenoh
-drops is counted as lost, by its sequence number, in the bus-health panel. Run control
+and loses nothing (tests/web/test_live.py). Beyond it, what Zenoh does was not pinned down: a
+stall of two FIFOs' worth of reliable puts passed alone here and failed once under load (cause
+not captured), and a probe of 60,000 reliable puts into an unread FIFO of 100 finished with 102
+read. The intake thread therefore does nothing but decode and feed, and never stops on a
+message the view cannot take (`_take`); a message Zenoh drops is counted as lost, by its
+sequence number, in the bus-health panel. Run control
 (`cmd/*`: a click now and then, any name) keeps a callback reader.
 """
 
@@ -37,15 +38,17 @@ INTAKE_PERIOD_S = 0.02
 message is in the view at most ~20 ms after it arrived, and the read is one batch a key."""
 
 FIFO = 8192
-"""Samples a key's FIFO holds: ~4 s of lever/state (2,000 a second) at x10 (beyond it, Zenoh's
-own buffers: module docstring)."""
+"""Samples a key's FIFO holds: ~4 s of lever/state (2,000 a second) at x10 (beyond it:
+module docstring)."""
 
-LAST = (EVENTS,)
-"""Read last in each pass: a run's `start` event (a reset, in the same host process) clears the
-picture, so the old run's samples that came before it in the same pass are fed first and
-cleared with it, never carried into the new run (its soc0, fuel0, trail); the new run's
-samples that came in that pass before the event are cleared too (at most a pass, 20 ms). Keys
-are read one by one: an order across keys holds only to a pass."""
+FIRST = (EVENTS,)
+"""Read first in each pass: a run's `start` event clears the picture, so the new run's first
+samples that came behind it in the same pass are kept. Read last, they were cleared with it, a
+whole pass of them, and a pass of a starved view spans more than 20 ms: in a `./test` run the
+summary of a x10 mission began 2.8 s late (37.2 s of 40 flown). Keys are read one by one, so
+an order across keys holds only to a pass: at a reset (the same host process), the old run's
+samples read in the pass of the new run's `start` come after it and are kept (a known gap; the
+fix is one FIFO on the run's key expression, which keeps the order across keys)."""
 
 
 class LiveLink:
@@ -55,7 +58,7 @@ class LiveLink:
         self.view = view
         self.bus = bus if bus is not None else open_bus(cfg)
         k = self.bus.keys
-        names = sorted(TOPICS, key=lambda n: n in LAST)
+        names = sorted(TOPICS, key=lambda n: n not in FIRST)
         # lever/intent from other sessions only: this view's own virtual-lever intents come
         # back from the host when they fly (its observer copy, stamped with the host's seq);
         # read here too, they were a second counter under the one bus-health line

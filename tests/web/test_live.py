@@ -52,8 +52,8 @@ def test_the_views_own_intents_are_not_a_second_counter_under_the_hosts_copy():
 def test_a_view_stalled_for_a_fifos_worth_holds_up_no_publisher_and_loses_nothing():
     """`View.feed` held (a stalled view): a reliable publisher still puts a FIFO's worth of
     lever states (~4 s of them at x10); once the view reads again, every one arrives. Beyond the
-    FIFO come Zenoh's own buffers, then its receive side waits, and a reliable publisher with it
-    (web/live.py's docstring): two FIFOs' worth passed alone here, and failed once under load."""
+    FIFO, Zenoh's behaviour was not pinned down (web/live.py's docstring): two FIFOs' worth
+    passed alone here and failed once under load."""
     from web import live
     from web.view import View
 
@@ -97,11 +97,11 @@ def test_a_view_stalled_for_a_fifos_worth_holds_up_no_publisher_and_loses_nothin
         host.close()
 
 
-def test_a_runs_start_clears_the_samples_read_before_it_in_the_same_pass():
-    """A reset restarts the mission in the same host process: the old run's last samples and
-    the new run's `start` event can wait in the FIFOs together. One pass reads host/events
-    last, so the old run's samples are cleared with the picture, not carried into the new run
-    (read first, the event cleared nothing and the old run's state became the new one's)."""
+def test_a_runs_first_samples_read_in_the_pass_of_its_start_are_kept():
+    """The run's `start` event and its first samples wait in the FIFOs together (a view that
+    got no CPU for a while: at x10, 20 ms is 0.2 s of flight). One pass reads host/events
+    first, so the start's clear comes before them and they are kept: the summary's flown time
+    counts from the run's first state (read last, the clear took them: 2.8 s late in a run)."""
     from cosim.contracts.messages import Event, PowertrainState
     from tests.web.test_view import pt
     from web.live import LiveLink
@@ -119,27 +119,23 @@ def test_a_runs_start_clears_the_samples_read_before_it_in_the_same_pass():
         probe = host.publisher(f"{k.prefix}/probe", Event, reliable=True)
         seen = link.bus.poller(f"{k.prefix}/probe", Event, 16)
         assert pts.wait_matching(30.0) and events.wait_matching(30.0) and probe.wait_matching(30)
-        pts.put(pt(100.0, soc=0.5))  # the old run's last state
         events.put(Event(kind="start", detail="default"), t_s=0.0)
-        probe.put(Event(kind="probe"))  # behind both, from the same session
+        pts.put(pt(0.0, soc=0.9))  # the run's first state
+        pts.put(pt(0.01, soc=0.9))
+        probe.put(Event(kind="probe"))  # behind them all, from the same session
         assert wait_for(lambda: seen.poll() is not None, 30.0)
         link.read()
-        snap = view.snapshot()
-        assert snap.tracks["power"][1] == 0, snap.tracks  # the old run's sample was cleared
         assert view.run_epoch == 1
-        pts.put(pt(0.02, soc=0.9))  # the new run's first state: its SoC at the start
-        probe.put(Event(kind="probe"))
-        assert wait_for(lambda: seen.poll() is not None, 30.0)
-        link.read()
-        assert view._soc0 == 0.9
+        assert view._t0_s == 0.0 and view._soc0 == 0.9  # from the run's first state
+        assert view.snapshot().tracks["power"][1] == 1, view.snapshot().tracks  # 0.5 s samples
     finally:
         link.close()
         host.close()
 
 
 def test_a_message_the_view_cannot_take_stops_neither_its_key_nor_the_others():
-    """`View.feed` raising on every powertrain state (a bug of the view's; the key read first
-    in a pass): each is logged (the first few) and counted, and the pass goes on, on that key
+    """`View.feed` raising on every powertrain state (a bug of the view's; a key read before
+    the others in a pass): each is logged (the first few) and counted, and the pass goes on, on that key
     and the keys read after it."""
     from cosim.contracts.messages import PowertrainState
     from tests.web.test_view import pt
