@@ -1,15 +1,15 @@
 """Attach a `View` to a run on the bus: subscribe to its keys, watch who is alive, publish controls.
 
-The only module of `web/` that talks to the bus (through `cosim.bus`). The run's streams wait
+The only module of `web/` that talks to the bus (through `cosim.bus`). A live view reads two
+keys of the run (`LIVE_TOPICS`): the host's events and its frames, host/observer, which carry
+the run's streams decimated to ~30 Hz of simulated time (cosim.host.observer_frames): ~300
+messages a wall second at x10, where the streams themselves were ~5,300, each of which cost its
+publisher and this process Zenoh's per-message work (docs/web.md, "Session 39"). They wait
 undecoded in Zenoh's own FIFO of each key (`Bus.poller`), and one thread of this link's,
-`web-intake`, decodes what waits every `INTAKE_PERIOD_S` and hands it to `View.feed` (a
-dictionary update and a deque append). At x10 the view takes ~5,300 messages a second: a
-callback reader wakes a Python thread of zenoh-python's for each one, and those threads took
-~0.19 of a core of `cosim web`'s ~0.43 (measured per thread, /proc, one tab at x10); polled
-in batches, the same messages cost ~0.09 (docs/web.md, "Session 38"). Zenoh's network thread
-never runs Python code. A FIFO holds `FIFO` samples (~4 s of the fastest key, lever/state, at
-x10), read up to `READ_MAX` a key a pass: a view stalled for up to that holds up no publisher
-and loses nothing (tests/web/test_live.py). Beyond it, what Zenoh does was not pinned down: a
+`web-intake`, decodes what waits every `INTAKE_PERIOD_S` and hands it to `View.feed`. Zenoh's
+network thread never runs Python code. A FIFO holds `FIFO` samples (~27 s of frames at x10),
+read up to `READ_MAX` a key a pass: a view stalled for up to that holds up no publisher and
+loses nothing (tests/web/test_live.py). Beyond it, what Zenoh does was not pinned down: a
 stall of two FIFOs' worth of reliable puts passed alone here and failed once under load (cause
 not captured), and a probe of 60,000 reliable puts into an unread FIFO of 100 finished with 102
 read. The intake thread therefore does nothing but decode and feed, and never stops on a
@@ -26,10 +26,10 @@ from functools import partial
 from typing import Any
 
 from cosim.bus import READ_MAX, Bus, BusConfig, PollReader, open_bus
-from cosim.contracts.keys import EVENTS, INTENT
+from cosim.contracts.keys import EVENTS
 from cosim.contracts.messages import Command, LeverIntent
 from web.app import Controls
-from web.view import TOPICS, View
+from web.view import LIVE_TOPICS, View
 
 log = logging.getLogger(__name__)
 
@@ -38,17 +38,16 @@ INTAKE_PERIOD_S = 0.02
 message is in the view at most ~20 ms after it arrived, and the read is one batch a key."""
 
 FIFO = 8192
-"""Samples a key's FIFO holds: ~4 s of lever/state (2,000 a second) at x10 (beyond it:
+"""Samples a key's FIFO holds: ~27 s of host/observer at x10 (~300 frames a second; beyond it:
 module docstring)."""
 
 FIRST = (EVENTS,)
 """Read first in each pass: a run's `start` event clears the picture, so the new run's first
-samples that came behind it in the same pass are kept. Read last, they were cleared with it, a
+frames that came behind it in the same pass are kept. Read last, they were cleared with it, a
 whole pass of them, and a pass of a starved view spans more than 20 ms: in a `./test` run the
-summary of a x10 mission began 2.8 s late (37.2 s of 40 flown). Keys are read one by one, so
-an order across keys holds only to a pass: at a reset (the same host process), the old run's
-samples read in the pass of the new run's `start` come after it and are kept (a known gap; the
-fix is one FIFO on the run's key expression, which keeps the order across keys)."""
+summary of a x10 mission began 2.8 s late (37.2 s of 40 flown). The old run's frames read
+after the `start` (at a reset, in the same pass) are dropped by their seq: the event's value is
+the seq of the new run's first frame (web/view.py `_frame_locked`)."""
 
 
 class LiveLink:
@@ -58,18 +57,11 @@ class LiveLink:
         self.view = view
         self.bus = bus if bus is not None else open_bus(cfg)
         k = self.bus.keys
-        names = sorted(TOPICS, key=lambda n: n not in FIRST)
-        # lever/intent from other sessions only: this view's own virtual-lever intents come
-        # back from the host when they fly (its observer copy, stamped with the host's seq);
-        # read here too, they were a second counter under the one bus-health line
-        # "lever/intent (web)", and every one read as a gap of the host's seq (lost 487,300)
+        names = sorted(LIVE_TOPICS, key=lambda n: n not in FIRST)
+        # this view's own virtual-lever intents come back inside the host's frames when they
+        # fly (the intent in use); it does not read lever/intent itself
         self._polls: list[tuple[PollReader[Any], str]] = [
-            (
-                self.bus.poller(
-                    f"{k.prefix}/{name}", TOPICS[name], FIFO, remote_only=name == INTENT
-                ),
-                f"{k.prefix}/{name}",
-            )
+            (self.bus.poller(f"{k.prefix}/{name}", LIVE_TOPICS[name], FIFO), f"{k.prefix}/{name}")
             for name in names
         ]
         self._cmds = self.bus.on_message(k.cmd_all, Command, self._on_msg)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import html
 import math
 
+from cosim.contracts.keys import OBSERVER
 from cosim.contracts.messages import FLOW_CASE_TEXT
 from web.scene import FLOW_CASE_RGB
 from web.view import PEERS, Snapshot
@@ -273,9 +274,10 @@ def bus_html(s: Snapshot, mode: str = "live", scene: tuple[float, bool] | None =
         age = st["age_ms"]
         age_txt = "-" if not math.isfinite(age) else f"{age:.0f}"
         rej_style = ' style="color:#c33"' if st["rejected"] else ""
+        lost = st["lost"] if st["lost"] >= 0 else "-"  # a stream inside host/observer
         rows.append(
             f"<tr><td>{html.escape(key)}</td><td align=right>{st['rate_Hz']:.0f}</td>"
-            f"<td align=right>{age_txt}</td><td align=right>{st['lost']}</td>"
+            f"<td align=right>{age_txt}</td><td align=right>{lost}</td>"
             f"<td align=right{rej_style}>{st['rejected']}</td></tr>"
         )
     lag = (
@@ -284,6 +286,12 @@ def bus_html(s: Snapshot, mode: str = "live", scene: tuple[float, bool] | None =
         else ""
     )
     table = f'<table id="bus-health" style="width:100%;font-size:11px">{"".join(rows)}</table>'
+    if any(f"in {OBSERVER})" in key for key in s.stats):
+        table += (
+            f"<div style='font-size:11px;color:#555'>A stream marked <i>in {OBSERVER}</i> comes "
+            "inside the host's frames (a few of its messages, the host's newest at each): its "
+            "Hz is its publisher's own, from its seq; its losses are the host's to count.</div>"
+        )
     sent = ""
     if scene is not None:
         why = "every tab draws it light" if scene[1] else "a tab draws it in full"

@@ -27,19 +27,29 @@ from typing import Any
 
 import cosim.contracts.keys as K
 from cosim.contracts.errors import require
-from cosim.contracts.keys import KEY_TYPES, OBSERVED, PEERS, relative
+from cosim.contracts.keys import CARRIED, KEY_TYPES, LIVE_OBSERVED, OBSERVED, PEERS, relative
 from cosim.contracts.messages import (
     AircraftState,
     Command,
     HapticScene,
     LeverIntent,
     LeverState,
+    ObserverFrame,
     PowertrainState,
 )
 from lever.mapping import PowerLeverMap
 
 TOPICS: dict[str, type] = {k: KEY_TYPES[k] for k in OBSERVED}
-"""The keys the view subscribes to (relative to `flightdeck/<run>/`) and their message types."""
+"""The run's streams the view shows (relative to `flightdeck/<run>/`) and their message types:
+what a replay feeds it from a recording."""
+
+LIVE_TOPICS: dict[str, type] = {k: KEY_TYPES[k] for k in LIVE_OBSERVED}
+"""What a live view subscribes to: the host's events and its frames (host/observer), which
+carry the streams of `TOPICS` (cosim.contracts.messages.ObserverFrame)."""
+
+_FIELD = {K.SCENE: "scene", K.INTENT: "intent", K.POWERTRAIN: "powertrain",
+          K.AIRCRAFT: "aircraft", K.STATE: "state"}  # fmt: skip
+"""A carried stream's field in an ObserverFrame."""
 
 topic = relative
 """`flightdeck/<run>/host/aircraft` -> `host/aircraft` (cosim.contracts.keys.relative)."""
@@ -57,6 +67,12 @@ class KeyStats:
     last_wall_s: float = 0.0
     last_t_s: float = 0.0
     arrivals_wall_s: deque = field(default_factory=lambda: deque(maxlen=400))
+    carried: bool = False
+    """A stream seen inside host/observer's frames (a few of its messages, the host's newest at
+    each frame): `count` is the messages seen, the rate is the publisher's own (its seq advance
+    a wall second) and `lost` is -1, unknown to the view (the host reads the stream)."""
+    seq_marks: deque = field(default_factory=lambda: deque(maxlen=400))
+    """(wall time, seq) of each message seen (carried streams)."""
 
     def rate_Hz(self, now_wall_s: float, window_s: float = 2.0) -> float:
         """Messages a second over the last `window_s` of wall time. The arrivals older than
@@ -64,6 +80,13 @@ class KeyStats:
         every key's 400 arrivals, ~10 % of the view's Python at x10); when the window holds
         more arrivals than are kept (lever/state at x10: 2000 a second), the rate is the kept
         ones' over their span (it read 200 Hz there: 400 in 2 s)."""
+        if self.carried:
+            marks = self.seq_marks
+            while marks and now_wall_s - marks[0][0] > window_s:
+                marks.popleft()
+            if len(marks) < 2 or marks[-1][0] <= marks[0][0]:
+                return 0.0
+            return max(0, marks[-1][1] - marks[0][1]) / (marks[-1][0] - marks[0][0])
         arr = self.arrivals_wall_s
         while arr and now_wall_s - arr[0] > window_s:
             arr.popleft()
@@ -231,54 +254,105 @@ class View:
         self._soc_min: float | None = None
         self._fuel0: float | None = None
         self._t0_s: float | None = None
+        self._frames_from = 0
+        """The seq of the run's first frame on host/observer (its `start` event's value)."""
+        self._frame_last_seq = -1
+        self.frames_dropped = 0
+        """Frames older than the run's first (a reset's old frames read after its start)."""
 
     # ---- feeding ---------------------------------------------------------------------------
 
     def feed(self, key: str, msg: Any, wall_s: float | None = None) -> None:
-        """Take one decoded message received on `key` (absolute or relative)."""
+        """Take one decoded message received on `key` (absolute or relative): a stream's
+        message, an event, a command, or an ObserverFrame (its parts, `_frame_locked`)."""
         name = topic(key)
         wall = time.monotonic() if wall_s is None else wall_s
         with self._lock:
-            # one line a publisher: two publishers on one key (the host's pilot and the web's
-            # virtual lever on lever/intent) have unrelated sequence counters
-            source = getattr(msg, "source", "")
-            st = self.stats.setdefault(f"{name} ({source})" if source else name, KeyStats())
-            seq = getattr(msg, "seq", -1)
-            if st.last_seq >= 0 and seq > st.last_seq + 1:
-                st.lost += seq - st.last_seq - 1
+            if isinstance(msg, ObserverFrame):
+                self._frame_locked(name, msg, wall)
+            else:
+                self._feed_locked(name, msg, wall)
+
+    def _count_locked(self, line: str, seq: int, wall: float, t_s: float) -> KeyStats:
+        st = self.stats.setdefault(line, KeyStats())
+        if st.last_seq >= 0 and seq > st.last_seq + 1:
+            st.lost += seq - st.last_seq - 1
+        st.count += 1
+        st.last_seq = seq  # a lower one: the publisher restarted (not a loss)
+        st.last_wall_s = wall
+        st.arrivals_wall_s.append(wall)
+        st.last_t_s = t_s
+        return st
+
+    def _frame_locked(self, name: str, frame: ObserverFrame, wall: float) -> None:
+        """A frame of the host's (host/observer): counted under its key, then each part it
+        carries taken as a message of its stream (`CARRIED` order), once: a part the view has
+        already (the same seq and time as its stream's newest) is not taken again. A frame
+        older than the run's first (the `start` event's value: a reset's old frames read
+        after it) is counted and dropped."""
+        self._count_locked(name, frame.seq, wall, frame.t_s)
+        if frame.seq < self._frame_last_seq:  # a new host process: its seqs start again
+            self._frames_from = min(self._frames_from, frame.seq)
+        self._frame_last_seq = frame.seq
+        if frame.seq < self._frames_from:
+            self.frames_dropped += 1
+            return
+        for part_name in CARRIED:
+            part = getattr(frame, _FIELD[part_name])
+            if part is None:
+                continue
+            have = self.latest.get(part_name)
+            if have is not None and have.seq == part.seq and have.t_s == part.t_s:
+                continue
+            self._feed_locked(part_name, part, wall, carried=True)
+
+    def _feed_locked(self, name: str, msg: Any, wall: float, carried: bool = False) -> None:
+        # one line a publisher: two publishers on one key (the host's pilot and the web's
+        # virtual lever on lever/intent) have unrelated sequence counters
+        source = getattr(msg, "source", "")
+        seq = getattr(msg, "seq", -1)
+        t_s = float(getattr(msg, "t_s", self.t_s))
+        if carried:
+            line = f"{name} ({source + ', ' if source else ''}in {K.OBSERVER})"
+            st = self.stats.get(line)
+            if st is None:
+                st = self.stats[line] = KeyStats(carried=True, lost=-1)
             st.count += 1
-            st.last_seq = seq  # a lower one: the publisher restarted (not a loss)
+            st.last_seq = seq
             st.last_wall_s = wall
-            st.arrivals_wall_s.append(wall)
-            t_s = float(getattr(msg, "t_s", self.t_s))
             st.last_t_s = t_s
-            if name == K.EVENTS and getattr(msg, "kind", "") == "start":
-                self._clear_locked()  # a run (re)starts: the picture starts afresh
-                self.run_epoch += 1
-                self.scenario = getattr(msg, "detail", "") or self.scenario
-                self.summary = None
-                self.paused = False
+            st.seq_marks.append((wall, seq))
+        else:
+            self._count_locked(f"{name} ({source})" if source else name, seq, wall, t_s)
+        if name == K.EVENTS and getattr(msg, "kind", "") == "start":
+            self._clear_locked()  # a run (re)starts: the picture starts afresh
+            self.run_epoch += 1
+            self.scenario = getattr(msg, "detail", "") or self.scenario
+            self.summary = None
+            self.paused = False
+            self.t_s = t_s
+            # frames older than this run's first are the old run's (cosim.host.mission)
+            self._frames_from = int(getattr(msg, "value", 0) or 0)
+        self.latest[name] = msg
+        if name.startswith("cmd/") and isinstance(msg, Command):
+            self._event_locked(t_s, f"command {msg.name} {msg.value}".strip())
+            return
+        if name.startswith("host/"):  # the host's clock only: the view's time
+            if t_s >= self.t_s:
                 self.t_s = t_s
-            self.latest[name] = msg
-            if name.startswith("cmd/") and isinstance(msg, Command):
-                self._event_locked(t_s, f"command {msg.name} {msg.value}".strip())
-                return
-            if name.startswith("host/"):  # the host's clock only: the view's time
-                if t_s >= self.t_s:
-                    self.t_s = t_s
-                if name != K.EVENTS:
-                    self._rate.append((wall, t_s))
-            if isinstance(msg, PowertrainState):
-                self._powertrain_locked(msg)
-            elif isinstance(msg, AircraftState):
-                self._aircraft_locked(msg)
-            elif isinstance(msg, LeverState):
-                self._lever_locked(msg)
-            elif isinstance(msg, HapticScene):
-                pass
-            elif name == K.EVENTS:
-                self._host_event_locked(t_s, msg)
-                self._event_locked(t_s, _event_text(msg))
+            if name != K.EVENTS:
+                self._rate.append((wall, t_s))
+        if isinstance(msg, PowertrainState):
+            self._powertrain_locked(msg)
+        elif isinstance(msg, AircraftState):
+            self._aircraft_locked(msg)
+        elif isinstance(msg, LeverState):
+            self._lever_locked(msg)
+        elif isinstance(msg, HapticScene):
+            pass
+        elif name == K.EVENTS:
+            self._host_event_locked(t_s, msg)
+            self._event_locked(t_s, _event_text(msg))
 
     def _host_event_locked(self, t_s: float, ev: Any) -> None:
         kind = getattr(ev, "kind", "")

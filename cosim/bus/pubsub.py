@@ -91,6 +91,12 @@ class Publisher(Generic[T]):
         return msg
 
     @property
+    def matched(self) -> bool:
+        """Some subscriber matched at the last matching change (observers_only; else True):
+        cheap, unlike `matching`, which asks Zenoh."""
+        return self._matched
+
+    @property
     def matching(self) -> bool:
         """True when some subscriber on the bus matches this key (Zenoh's matching status)."""
         try:

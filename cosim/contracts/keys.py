@@ -20,6 +20,7 @@ from cosim.contracts.messages import (
     LeverReply,
     LeverState,
     LeverStep,
+    ObserverFrame,
     PowertrainState,
 )
 
@@ -29,6 +30,8 @@ ROOT = "flightdeck"
 POWERTRAIN = "host/powertrain"
 AIRCRAFT = "host/aircraft"
 EVENTS = "host/events"
+OBSERVER = "host/observer"
+"""The host's frames for observers (ObserverFrame): the run's streams, decimated, in one."""
 LEVER_HELD = "host/lever_held"
 """The host's queryable: is alive/lever held, as the host sees it (LeverPresence)."""
 STEP = "host/step"
@@ -54,6 +57,7 @@ KEY_TYPES: dict[str, type] = {
     POWERTRAIN: PowertrainState,
     AIRCRAFT: AircraftState,
     EVENTS: Event,
+    OBSERVER: ObserverFrame,
     LEVER_HELD: LeverPresence,
     STEP: LeverStep,
     REPLY: LeverReply,
@@ -66,7 +70,17 @@ KEY_TYPES: dict[str, type] = {
 """Relative key -> message type: the one table."""
 
 OBSERVED: tuple[str, ...] = (POWERTRAIN, AIRCRAFT, STATE, SCENE, INTENT, EVENTS)
-"""What an observer of a run (the web view) subscribes to."""
+"""The run's streams an observer (the web view) shows: a recording's, read back in a replay;
+live, they come inside host/observer's frames (`LIVE_OBSERVED`)."""
+
+LIVE_OBSERVED: tuple[str, ...] = (EVENTS, OBSERVER)
+"""What a live observer of a run (the web view) subscribes to: the host's events (reliable)
+and its frames (ObserverFrame), not the streams at their own rates."""
+
+CARRIED: tuple[str, ...] = (SCENE, INTENT, POWERTRAIN, AIRCRAFT, STATE)
+"""The streams an ObserverFrame carries (its fields scene, intent, powertrain, aircraft,
+state), in the order an observer takes them (the scene and intent first: the powertrain's
+cue times and the lever's plot read them)."""
 
 PEERS: tuple[str, ...] = ("host", "lever", "device", "web")
 """Who holds a liveliness token alive/<who>."""
@@ -104,6 +118,7 @@ class Keys:
     powertrain: str = field(init=False)
     aircraft: str = field(init=False)
     events: str = field(init=False)
+    observer: str = field(init=False)
     lever_held: str = field(init=False)
     step: str = field(init=False)
     reply: str = field(init=False)
@@ -120,6 +135,7 @@ class Keys:
             ("powertrain", POWERTRAIN),
             ("aircraft", AIRCRAFT),
             ("events", EVENTS),
+            ("observer", OBSERVER),
             ("lever_held", LEVER_HELD),
             ("step", STEP),
             ("reply", REPLY),

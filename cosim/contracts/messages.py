@@ -228,6 +228,26 @@ class LeverReply(Msg, frozen=True, kw_only=True):
     state: LeverState
 
 
+class ObserverFrame(Msg, frozen=True, kw_only=True):
+    """What an observer of a run (the web view) needs, in one message (host/observer).
+
+    The host puts one at the aircraft's rate of simulated time (30 Hz) and whenever the
+    power-flow case, the failures or the active cues change (then also the step before the
+    change, so a time per flow case or cue summed from the frames is right to one exchange
+    step). Each part is the host's newest at `t_s`, as it was received or computed, with its
+    own `seq` and `t_s`: the aircraft, the powertrain, the intent in use (the pilot's or the
+    web's), and the lever's newest state and scene as the host read them (None before the
+    first). At x10 the streams themselves are ~5,300 messages a wall second; the frames are
+    ~300, and an observer that reads them puts no load on the lever's streams.
+    """
+
+    aircraft: AircraftState
+    powertrain: PowertrainState
+    intent: LeverIntent | None = None
+    state: LeverState | None = None
+    scene: HapticScene | None = None
+
+
 class Event(Msg, frozen=True, kw_only=True):
     """Something the host flags and records (host/events): fail-safe, failures, run control."""
 
@@ -235,7 +255,9 @@ class Event(Msg, frozen=True, kw_only=True):
     """E.g. "lever_lost", "lever_back", "failsafe_ramp", "failsafe_safe", "failure", "repair"."""
     detail: str = ""
     value: float = 0.0
-    """A figure that goes with the event (e.g. the held power demand in W)."""
+    """A figure that goes with the event (e.g. the held power demand in W); for "start", the
+    `seq` of the run's first host/observer frame (an observer drops older frames: those of the
+    run before a reset, read after its start)."""
 
 
 class DeviceInfo(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):

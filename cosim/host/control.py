@@ -16,12 +16,23 @@ from typing import Any
 from cosim.bus import DEFAULT_PORT, Bus, BusConfig, open_bus
 from cosim.contracts.errors import UserError
 from cosim.contracts.keys import COMMANDS
-from cosim.contracts.messages import AircraftState, Command, Event, LeverIntent
+from cosim.contracts.messages import (
+    AircraftState,
+    Command,
+    Event,
+    HapticScene,
+    LeverIntent,
+    LeverState,
+    ObserverFrame,
+    PowertrainState,
+)
 from cosim.contracts.spec import LeverControllerSpec, encode_spec
 from cosim.host import processes
 from cosim.host.links import LockstepLink, RealtimeLink
+from cosim.host.observer_frames import FrameSchedule
 from cosim.host.processes import BusOptions
 from cosim.host.seq_streams import SeqStreams
+from cosim.host.summary import AIRCRAFT_HZ
 
 log = logging.getLogger("cosim.host")
 
@@ -197,6 +208,9 @@ class RunControl:
         # for observers only (the view): not express, batched with the host's next messages
         self.aircraft = bus.publisher(k.aircraft, AircraftState, observers_only=True, express=False)
         self.events = bus.publisher(k.events, Event, reliable=True)
+        # the run's streams in one, decimated, for observers (cosim.host.observer_frames)
+        self.observer = bus.publisher(k.observer, ObserverFrame, observers_only=True, express=False)
+        self._frames = FrameSchedule(AIRCRAFT_HZ)
         self._lock = threading.Lock()
         self._cmd_q: deque[Command] = deque()
         self._gates: dict[str, SeqStreams] = {}
@@ -211,6 +225,26 @@ class RunControl:
             self._on_intent,
             remote_only=True,
         )
+
+    def new_run(self) -> int:
+        """A run starts: the seq its first frame on host/observer will have (its `start`
+        event's value), and its first step gets a frame."""
+        self._frames.reset()
+        return self.observer.seq
+
+    def observe(
+        self,
+        t_s: float,
+        aircraft: AircraftState,
+        powertrain: PowertrainState,
+        intent: LeverIntent | None,
+        state: LeverState | None,
+        scene: HapticScene | None,
+    ) -> None:
+        """An exchange step's parts: the frames due put on host/observer, while anyone reads it."""
+        if self.observer.matched:
+            for frame in self._frames.offer(t_s, aircraft, powertrain, intent, state, scene):
+                self.observer.put(frame)
 
     def _stats_key(self, key: str) -> str:
         name = key.rsplit("/", 1)[-1]

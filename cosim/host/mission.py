@@ -415,7 +415,8 @@ class _Host:
     def _start(self) -> _Loop:
         sc, ac, pt = self.sc, self.aircraft, self.powertrain
         t0 = self.base_tick / TICK_HZ
-        self._event(t0, "start", sc.name)  # the mode is in the recording's metadata
+        first = self.control.new_run() if self.control is not None else 0  # its 1st frame's seq
+        self._event(t0, "start", sc.name, first)  # the mode is in the recording's metadata
         self._event(t0, "phase", ac.phase)
         pt_state = pt.state(t0, seq=0)
         loop = _Loop(
@@ -533,6 +534,8 @@ class _Host:
                 rec.write(self.keys.aircraft, t, loop.ac_state)
             if self.control is not None:
                 self.control.aircraft.put(loop.ac_state, t_s=t)
+        if self.control is not None:
+            self.control.observe(t, loop.ac_state, pt_state, intent, lever_state, scene)
         if ac.phase != loop.phase:
             loop.phase = ac.phase
             self._event(t, "phase", loop.phase)

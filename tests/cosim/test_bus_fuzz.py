@@ -223,7 +223,8 @@ def test_lever_side_survives_and_counts_every_bad_payload(mode):
 @pytest.mark.bus
 @pytest.mark.parallel  # counts only, on events (module docstring)
 def test_web_view_process_side_survives_and_counts_every_bad_payload():
-    """The web view's bus side (web.live.LiveLink) reads every host and lever key and cmd/*."""
+    """The web view's bus side (web.live.LiveLink) reads host/events, the host's frames
+    (host/observer: the run's streams in one) and cmd/*."""
     live = pytest.importorskip("web.live")
     view_mod = pytest.importorskip("web.view")
     from cosim.contracts.messages import AircraftState
@@ -238,11 +239,14 @@ def test_web_view_process_side_survives_and_counts_every_bad_payload():
         Command: Command(name="pause"),
         messages.PowertrainState: powertrain(0.0),
     }  # fmt: skip
+    examples[messages.ObserverFrame] = messages.ObserverFrame(
+        aircraft=examples[AircraftState], powertrain=powertrain(0.0)
+    )
     ep = f"tcp/127.0.0.1:{free_port()}"
     with open_bus(BusConfig(run="fzw", listen=(ep,))) as bus:
         link = live.LiveLink(bus.cfg, view_mod.View(), bus=bus)
         k = bus.keys
-        targets = {f"{k.prefix}/{name}": kind for name, kind in view_mod.TOPICS.items()}
+        targets = {f"{k.prefix}/{name}": kind for name, kind in view_mod.LIVE_TOPICS.items()}
         targets[k.cmd("pause")] = Command
         with open_bus(BusConfig(run="fzw", connect=(ep,))) as atk:
             assert wait_for(lambda: len(atk.session.info.peers_zid()) >= 1, 30.0)

@@ -1,5 +1,6 @@
 """The web view's bus side (web/live.py `LiveLink`) between real Zenoh sessions on 127.0.0.1:
-its per-publisher counts and a view that stops reading."""
+what it subscribes to, a view that stops reading, the order of a run's start and its frames,
+and a message the view cannot take."""
 
 from __future__ import annotations
 
@@ -8,10 +9,10 @@ import threading
 import pytest
 
 from cosim.bus import BusConfig, open_bus
-from cosim.contracts.messages import LeverIntent, LeverState
+from cosim.contracts.messages import Event, LeverIntent, LeverState, ObserverFrame
 from tests.conftest import free_port
 from tests.cosim.busutil import wait_for
-from tests.web.test_view import lv
+from tests.web.test_view import ac, lv, pt
 
 pytestmark = [pytest.mark.bus, pytest.mark.parallel]  # counts only: no timing is judged
 
@@ -21,11 +22,28 @@ def _pair(run: str):
     return open_bus(BusConfig(run=run, listen=(ep,))), BusConfig(run=run, connect=(ep,))
 
 
-def test_the_views_own_intents_are_not_a_second_counter_under_the_hosts_copy():
-    """The host puts the intent it flies on lever/intent every step (its own seq); when the
-    virtual lever flies, that is the view's intent (source "web"). The view's own 10 Hz
-    intents, read back as well, made a second seq counter under "lever/intent (web)", and each
-    one read as a gap of the host's (seen: lost 487,300 in the README's screenshot)."""
+def frame(t, soc=0.8, x=0.05, east=0.0, intent=None):
+    return ObserverFrame(
+        t_s=t, aircraft=ac(t, east), powertrain=pt(t, soc=soc), state=lv(t, x), intent=intent
+    )
+
+
+def _probe(host, link):
+    """A message behind everything put so far from `host`'s session, and a wait for it: then a
+    pass of `link.read()` by hand reads what was put before it."""
+    k = host.keys
+    probe = host.publisher(f"{k.prefix}/probe", Event, reliable=True)
+    seen = link.bus.poller(f"{k.prefix}/probe", Event, 16)
+    assert probe.wait_matching(30.0)
+    return lambda: (probe.put(Event(kind="probe")), wait_for(lambda: seen.poll() is not None, 30))
+
+
+def test_the_view_reads_the_hosts_frames_not_the_streams_themselves():
+    """A live view subscribes to host/events and host/observer only: the lever's streams and the
+    host's own (observers-only publishers) have no match from it, so at x10 none of their
+    ~5,300 messages a second goes to it. The streams in the frames are shown as such: the
+    intent the host flies (here the web's) on a line of its own, its rate from its seq, its
+    losses unknown to the view (-1)."""
     from web.live import LiveLink
     from web.view import View
 
@@ -34,16 +52,19 @@ def test_the_views_own_intents_are_not_a_second_counter_under_the_hosts_copy():
     link = LiveLink(cfg, view)
     try:
         k = host.keys
-        echo = host.publisher(k.intent, LeverIntent, reliable=True)
-        assert echo.wait_matching(30.0)
-        for i in range(400):
-            echo.put(LeverIntent(position_m=0.05, source="web"), t_s=0.01 * i)
-            if i % 40 == 0:
-                link.intent(0.05)  # the view's own virtual lever, published from its session
-        assert wait_for(lambda: view.stats.get("lever/intent (web)") is not None, 30.0)
-        assert wait_for(lambda: view.stats["lever/intent (web)"].count >= 400, 30.0)
-        st = view.stats["lever/intent (web)"]
-        assert st.count == 400 and st.lost == 0, st  # the host's copies only, none missing
+        frames = host.publisher(k.observer, ObserverFrame, reliable=True, observers_only=True)
+        assert frames.wait_matching(30.0)
+        for key, kind in ((k.state, LeverState), (k.intent, LeverIntent)):
+            assert not host.publisher(key, kind, observers_only=True).matching, key
+        for i in range(40):
+            web = LeverIntent(seq=i, t_s=0.01 * i, position_m=0.05, source="web")
+            frames.put(frame(0.01 * i, intent=web), t_s=0.01 * i)
+        assert wait_for(lambda: view.stats.get("host/observer") is not None, 30.0)
+        assert wait_for(lambda: view.stats["host/observer"].count == 40, 30.0)
+        assert view.stats["host/observer"].lost == 0
+        carried = view.stats["lever/intent (web, in host/observer)"]
+        assert carried.count == 40 and carried.lost == -1 and carried.carried
+        assert view.snapshot().intent.source == "web"
     finally:
         link.close()
         host.close()
@@ -51,9 +72,8 @@ def test_the_views_own_intents_are_not_a_second_counter_under_the_hosts_copy():
 
 def test_a_view_stalled_for_a_fifos_worth_holds_up_no_publisher_and_loses_nothing():
     """`View.feed` held (a stalled view): a reliable publisher still puts a FIFO's worth of
-    lever states (~4 s of them at x10); once the view reads again, every one arrives. Beyond the
-    FIFO, Zenoh's behaviour was not pinned down (web/live.py's docstring): two FIFOs' worth
-    passed alone here and failed once under load."""
+    frames (~27 s of them at x10); once the view reads again, every one arrives. Beyond the
+    FIFO, Zenoh's behaviour was not pinned down (web/live.py's docstring)."""
     from web import live
     from web.view import View
 
@@ -71,23 +91,23 @@ def test_a_view_stalled_for_a_fifos_worth_holds_up_no_publisher_and_loses_nothin
     view.feed = stalled  # type: ignore[method-assign]
     link = live.LiveLink(cfg, view)
     try:
-        pub = host.publisher(host.keys.state, LeverState, reliable=True)
+        pub = host.publisher(host.keys.observer, ObserverFrame, reliable=True)
         assert pub.wait_matching(30.0)
-        pub.put(lv(0.0, 0.0))
+        pub.put(frame(0.0))
         assert held.wait(30.0)  # the intake thread is now held inside the view
         n = live.FIFO - 10  # the FIFO holds them all: the property does not hang on buffers
         done = threading.Event()
 
         def put() -> None:
             for i in range(1, n + 1):
-                pub.put(lv(0.005 * i, 0.0))
+                pub.put(frame(0.005 * i))
             done.set()
 
         threading.Thread(target=put, daemon=True).start()
         # a hang guard, not a speed figure: a publisher held up by the view never finishes
         assert done.wait(120.0), "the publisher was held up by a view that stopped reading"
         release.set()
-        st = lambda: view.stats.get("lever/state")  # noqa: E731
+        st = lambda: view.stats.get("host/observer")  # noqa: E731
         assert wait_for(lambda: st() is not None and st().last_seq == n, 60.0), st()
         s = st()
         assert s.lost == 0 and s.count == n + 1, s  # seqs 0 to n, every one read
@@ -97,13 +117,11 @@ def test_a_view_stalled_for_a_fifos_worth_holds_up_no_publisher_and_loses_nothin
         host.close()
 
 
-def test_a_runs_first_samples_read_in_the_pass_of_its_start_are_kept():
-    """The run's `start` event and its first samples wait in the FIFOs together (a view that
+def test_a_runs_first_frames_read_in_the_pass_of_its_start_are_kept():
+    """The run's `start` event and its first frames wait in the FIFOs together (a view that
     got no CPU for a while: at x10, 20 ms is 0.2 s of flight). One pass reads host/events
     first, so the start's clear comes before them and they are kept: the summary's flown time
     counts from the run's first state (read last, the clear took them: 2.8 s late in a run)."""
-    from cosim.contracts.messages import Event, PowertrainState
-    from tests.web.test_view import pt
     from web.live import LiveLink
     from web.view import View
 
@@ -114,16 +132,14 @@ def test_a_runs_first_samples_read_in_the_pass_of_its_start_are_kept():
         link._stop.set()  # the passes by hand: one read() is one pass
         link._intake.join(5.0)
         k = host.keys
-        pts = host.publisher(k.powertrain, PowertrainState, reliable=True)
+        frames = host.publisher(k.observer, ObserverFrame, reliable=True)
         events = host.publisher(k.events, Event, reliable=True)
-        probe = host.publisher(f"{k.prefix}/probe", Event, reliable=True)
-        seen = link.bus.poller(f"{k.prefix}/probe", Event, 16)
-        assert pts.wait_matching(30.0) and events.wait_matching(30.0) and probe.wait_matching(30)
-        events.put(Event(kind="start", detail="default"), t_s=0.0)
-        pts.put(pt(0.0, soc=0.9))  # the run's first state
-        pts.put(pt(0.01, soc=0.9))
-        probe.put(Event(kind="probe"))  # behind them all, from the same session
-        assert wait_for(lambda: seen.poll() is not None, 30.0)
+        behind = _probe(host, link)
+        assert frames.wait_matching(30.0) and events.wait_matching(30.0)
+        events.put(Event(kind="start", detail="default", value=0.0), t_s=0.0)
+        frames.put(frame(0.0, soc=0.9))  # the run's first state
+        frames.put(frame(0.01, soc=0.9))
+        behind()
         link.read()
         assert view.run_epoch == 1
         assert view._t0_s == 0.0 and view._soc0 == 0.9  # from the run's first state
@@ -133,12 +149,46 @@ def test_a_runs_first_samples_read_in_the_pass_of_its_start_are_kept():
         host.close()
 
 
+def test_at_a_reset_the_old_runs_frames_read_after_the_start_are_dropped():
+    """At a reset the old run's last frames and the new run's `start` wait together; the pass
+    reads the start first (above), then the frames. The start's value is the seq of the new
+    run's first frame (cosim.host.mission), so the old ones are dropped, not drawn into the new
+    run's picture (before the frames, they were kept: a known gap at session 38's stop)."""
+    from web.live import LiveLink
+    from web.view import View
+
+    host, cfg = _pair("lv5")
+    view = View()
+    link = LiveLink(cfg, view)
+    try:
+        link._stop.set()
+        link._intake.join(5.0)
+        k = host.keys
+        frames = host.publisher(k.observer, ObserverFrame, reliable=True)
+        events = host.publisher(k.events, Event, reliable=True)
+        behind = _probe(host, link)
+        assert frames.wait_matching(30.0) and events.wait_matching(30.0)
+        for i in range(3):  # the old run, up to its reset: seqs 0-2, SoC 50 %, 5 km east
+            frames.put(frame(100.0 + 0.5 * i, soc=0.5, east=5000.0))
+        events.put(Event(kind="start", detail="default", value=float(frames.seq)), t_s=101.5)
+        for i in range(2):  # the new run: seqs 3-4, SoC 90 %, at the airfield
+            frames.put(frame(101.5 + 0.5 * i, soc=0.9, east=0.0))
+        behind()
+        link.read()
+        s = view.snapshot()
+        assert view.frames_dropped == 3 and view.stats["host/observer"].count == 5
+        assert view._soc0 == 0.9 and s.powertrain.soc_norm == 0.9
+        assert [p.east_m for p in s.trail] == [0.0], s.trail  # no point of the old run
+        _, rows = view.power.since(0)
+        assert [r[0] for r in rows] == [101.5, 102.0], rows
+    finally:
+        link.close()
+        host.close()
+
+
 def test_a_message_the_view_cannot_take_stops_neither_its_key_nor_the_others():
-    """`View.feed` raising on every powertrain state (a bug of the view's; a key read before
-    the others in a pass): each is logged (the first few) and counted, and the pass goes on, on that key
-    and the keys read after it."""
-    from cosim.contracts.messages import PowertrainState
-    from tests.web.test_view import pt
+    """`View.feed` raising on every other frame (a bug of the view's): each is logged (the
+    first few) and counted, and the pass goes on, on that key and the keys read after it."""
     from web.live import LiveLink
     from web.view import View
 
@@ -147,22 +197,24 @@ def test_a_message_the_view_cannot_take_stops_neither_its_key_nor_the_others():
     feed = view.feed
 
     def broken(key, msg, wall_s=None):
-        if key.endswith("host/powertrain"):
+        if isinstance(msg, ObserverFrame) and msg.seq % 2 == 0:
             raise RuntimeError("a view bug")
         feed(key, msg, wall_s)
 
     view.feed = broken  # type: ignore[method-assign]
     link = LiveLink(cfg, view)
     try:
-        pts = host.publisher(host.keys.powertrain, PowertrainState, reliable=True)
-        pub = host.publisher(host.keys.state, LeverState, reliable=True)
-        assert pts.wait_matching(30.0) and pub.wait_matching(30.0)
+        pub = host.publisher(host.keys.observer, ObserverFrame, reliable=True)
+        events = host.publisher(host.keys.events, Event, reliable=True)
+        assert pub.wait_matching(30.0) and events.wait_matching(30.0)
         for i in range(10):
-            pts.put(pt(0.01 * i))
-            pub.put(lv(0.005 * i, 0.0))
-        st = lambda: view.stats.get("lever/state")  # noqa: E731
+            pub.put(frame(0.01 * i))
+        events.put(Event(kind="phase", detail="cruise"), t_s=0.1)
+        st = lambda: view.stats.get("host/observer")  # noqa: E731
         assert wait_for(lambda: st() is not None and st().last_seq == 9, 30.0), st()
-        assert wait_for(lambda: link.failed == 10, 30.0), link.failed
+        assert wait_for(lambda: link.failed == 5, 30.0), link.failed
+        assert st().count == 5
+        assert wait_for(lambda: view.stats.get("host/events") is not None, 30.0)
     finally:
         link.close()
         host.close()
