@@ -290,7 +290,8 @@ def bus_html(s: Snapshot, mode: str = "live", scene: tuple[float, bool] | None =
         table += (
             f"<div style='font-size:11px;color:#555'>A stream marked <i>in {OBSERVER}</i> comes "
             "inside the host's frames (a few of its messages, the host's newest at each): its "
-            "Hz is its publisher's own, from its seq; its losses are the host's to count.</div>"
+            "Hz is its publisher's own, from its seq. <i>read by the host</i>: what the host "
+            "received of it a second, and rejected. Losses by seq are not counted there.</div>"
         )
     sent = ""
     if scene is not None:

@@ -254,9 +254,9 @@ class View:
         self._soc_min: float | None = None
         self._fuel0: float | None = None
         self._t0_s: float | None = None
-        self._frames_from = 0
-        """The seq of the run's first frame on host/observer (its `start` event's value)."""
-        self._frame_last_seq = -1
+        self._run = 0
+        """The run's number (its `start` event's value, or its frames')."""
+        self._summary_at: tuple[float, str, str] | None = None
         self.frames_dropped = 0
         """Frames older than the run's first (a reset's old frames read after its start)."""
 
@@ -287,16 +287,17 @@ class View:
     def _frame_locked(self, name: str, frame: ObserverFrame, wall: float) -> None:
         """A frame of the host's (host/observer): counted under its key, then each part it
         carries taken as a message of its stream (`CARRIED` order), once: a part the view has
-        already (the same seq and time as its stream's newest) is not taken again. A frame
-        older than the run's first (the `start` event's value: a reset's old frames read
-        after it) is counted and dropped."""
+        already (the same seq and time as its stream's newest) is not taken again. A frame of
+        an older run than the last `start` event's (a reset's old frames read after it) is
+        counted and dropped; a new host process (its frames' seq starts again) is followed."""
+        last = self.stats[name].last_seq if name in self.stats else -1
         self._count_locked(name, frame.seq, wall, frame.t_s)
-        if frame.seq < self._frame_last_seq:  # a new host process: its seqs start again
-            self._frames_from = min(self._frames_from, frame.seq)
-        self._frame_last_seq = frame.seq
-        if frame.seq < self._frames_from:
+        if frame.seq < last:  # a new host process: its runs are numbered from 1 again
+            self._run = min(self._run, frame.run)
+        if frame.run < self._run:
             self.frames_dropped += 1
             return
+        self._run = frame.run
         for part_name in CARRIED:
             part = getattr(frame, _FIELD[part_name])
             if part is None:
@@ -305,6 +306,15 @@ class View:
             if have is not None and have.seq == part.seq and have.t_s == part.t_s:
                 continue
             self._feed_locked(part_name, part, wall, carried=True)
+        for key, received, rejected in frame.host_reads:
+            st = self.stats.get(f"{key} (read by the host)")
+            if st is None:
+                st = self.stats[f"{key} (read by the host)"] = KeyStats(carried=True, lost=-1)
+            st.count, st.rejected = received, rejected
+            st.last_wall_s = wall
+            st.seq_marks.append((wall, received))
+        if self._summary_at is not None:  # frames of the mission's last steps, read after its end
+            self.summary = self._summary_locked(*self._summary_at)
 
     def _feed_locked(self, name: str, msg: Any, wall: float, carried: bool = False) -> None:
         # one line a publisher: two publishers on one key (the host's pilot and the web's
@@ -317,6 +327,8 @@ class View:
             st = self.stats.get(line)
             if st is None:
                 st = self.stats[line] = KeyStats(carried=True, lost=-1)
+            if seq < st.last_seq:  # a new run's stream (or publisher): its seqs start again
+                st.seq_marks.clear()
             st.count += 1
             st.last_seq = seq
             st.last_wall_s = wall
@@ -331,8 +343,8 @@ class View:
             self.summary = None
             self.paused = False
             self.t_s = t_s
-            # frames older than this run's first are the old run's (cosim.host.mission)
-            self._frames_from = int(getattr(msg, "value", 0) or 0)
+            # the run's number (cosim.host.mission): frames of an older run are dropped
+            self._run = _run_number(getattr(msg, "value", 0))
         self.latest[name] = msg
         if name.startswith("cmd/") and isinstance(msg, Command):
             self._event_locked(t_s, f"command {msg.name} {msg.value}".strip())
@@ -366,7 +378,8 @@ class View:
         elif kind == "lever_lost":
             self.lever_losses += 1
         elif kind in ("completed", "time_limit"):
-            self.summary = self._summary_locked(t_s, kind, getattr(ev, "detail", ""))
+            self._summary_at = (t_s, kind, getattr(ev, "detail", ""))
+            self.summary = self._summary_locked(*self._summary_at)
 
     def _summary_locked(self, t_s: float, kind: str, detail: str) -> dict[str, Any]:
         """The mission's figures as this view saw them (flown time, energy, flow cases, cues)."""
@@ -433,6 +446,7 @@ class View:
         self.lever_losses = 0
         self._pt_prev_t = None
         self._soc0 = self._soc_min = self._fuel0 = self._t0_s = None
+        self._summary_at = None
         self._rate.clear()
 
     def _event_locked(self, t_s: float, text: str) -> None:
@@ -546,6 +560,15 @@ class View:
                 cue_time_s=dict(self.cue_time_s),
                 lever_losses=self.lever_losses,
             )
+
+
+def _run_number(value: Any) -> int:
+    """A `start` event's value as a run number: 0 (none) unless a whole number in [0, 2^31)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return 0
+    return int(v) if math.isfinite(v) and 0 <= v < 2**31 and v == int(v) else 0
 
 
 def _event_text(msg: Any) -> str:

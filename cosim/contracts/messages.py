@@ -231,21 +231,26 @@ class LeverReply(Msg, frozen=True, kw_only=True):
 class ObserverFrame(Msg, frozen=True, kw_only=True):
     """What an observer of a run (the web view) needs, in one message (host/observer).
 
-    The host puts one at the aircraft's rate of simulated time (30 Hz) and whenever the
+    The host puts one at each run's start, on a 30 Hz grid of simulated time and whenever the
     power-flow case, the failures or the active cues change (then also the step before the
-    change, so a time per flow case or cue summed from the frames is right to one exchange
-    step). Each part is the host's newest at `t_s`, as it was received or computed, with its
-    own `seq` and `t_s`: the aircraft, the powertrain, the intent in use (the pilot's or the
-    web's), and the lever's newest state and scene as the host read them (None before the
-    first). At x10 the streams themselves are ~5,300 messages a wall second; the frames are
-    ~300, and an observer that reads them puts no load on the lever's streams.
+    change, so a time per flow case or cue summed from the frames equals the sum over every
+    step), with the step before any event it puts; while paused, 5 a wall second
+    (cosim/host/observer_frames.py). Each part is the host's newest at `t_s`, with its own
+    `seq` and `t_s`: the aircraft, the powertrain, the intent (the one flown: the pilot's or
+    the web's; with an external pilot, the newest another session put on lever/intent, e.g. a
+    device's stand-in hand), and the lever's newest state and scene as the host read them,
+    flown or not (None before the first). `run`: the host's run number (1, then +1 at each
+    reset; a `start` event's value). `host_reads`, about once a wall second: (key, received,
+    rejected) of the lever's streams as the host read them, the rest of the time empty.
     """
 
+    run: int = 0
     aircraft: AircraftState
     powertrain: PowertrainState
     intent: LeverIntent | None = None
     state: LeverState | None = None
     scene: HapticScene | None = None
+    host_reads: tuple[tuple[str, int, int], ...] = ()
 
 
 class Event(Msg, frozen=True, kw_only=True):
@@ -256,8 +261,8 @@ class Event(Msg, frozen=True, kw_only=True):
     detail: str = ""
     value: float = 0.0
     """A figure that goes with the event (e.g. the held power demand in W); for "start", the
-    `seq` of the run's first host/observer frame (an observer drops older frames: those of the
-    run before a reset, read after its start)."""
+    host's run number (1, then +1 at each reset: ObserverFrame.run; an observer drops the
+    frames of an older run, a reset's old frames read after its start)."""
 
 
 class DeviceInfo(msgspec.Struct, frozen=True, forbid_unknown_fields=True, kw_only=True):

@@ -15,16 +15,13 @@ from typing import Any
 
 from cosim.bus import DEFAULT_PORT, Bus, BusConfig, open_bus
 from cosim.contracts.errors import UserError
-from cosim.contracts.keys import COMMANDS
+from cosim.contracts.keys import COMMANDS, relative
 from cosim.contracts.messages import (
     AircraftState,
     Command,
     Event,
-    HapticScene,
     LeverIntent,
-    LeverState,
     ObserverFrame,
-    PowertrainState,
 )
 from cosim.contracts.spec import LeverControllerSpec, encode_spec
 from cosim.host import processes
@@ -188,8 +185,9 @@ def start(
 
 
 class RunControl:
-    """The host's bus I/O beyond the lever link: host/aircraft and host/events out, the web
-    view's Commands (cmd/*) and its virtual lever's intents (lever/intent, from others) in.
+    """The host's bus I/O beyond the lever link: host/aircraft, host/events and the observers'
+    frames (host/observer: `new_run`, `observe`, `flush`; cosim.host.observer_frames) out, the
+    web view's Commands (cmd/*) and its virtual lever's intents (lever/intent, from others) in.
 
     Who may steer (issue 15): a command of a name the host does not know (keys.COMMANDS), or
     whose name differs from its key's, is refused; every cmd/<name> and the web's intents
@@ -211,6 +209,12 @@ class RunControl:
         # the run's streams in one, decimated, for observers (cosim.host.observer_frames)
         self.observer = bus.publisher(k.observer, ObserverFrame, observers_only=True, express=False)
         self._frames = FrameSchedule(AIRCRAFT_HZ)
+        self.run = 0
+        """The run number (`new_run`)."""
+        self.outside_intent: LeverIntent | None = None
+        """The newest intent of another session's that is not the web's (an external pilot's
+        stand-in hand, e.g. a test's or `cosim check-lever`'s): refused, and shown."""
+        self._reads_at = -1e18
         self._lock = threading.Lock()
         self._cmd_q: deque[Command] = deque()
         self._gates: dict[str, SeqStreams] = {}
@@ -226,24 +230,42 @@ class RunControl:
             remote_only=True,
         )
 
-    def new_run(self) -> int:
-        """A run starts: the seq its first frame on host/observer will have (its `start`
-        event's value), and its first step gets a frame."""
-        self._frames.reset()
-        return self.observer.seq
+    def new_run(self, run: int, t_s: float, aircraft: Any, powertrain: Any) -> None:
+        """Run `run` starts (its `start` event was put): its first frame, the schedule afresh."""
+        self.run = run
+        self._frames.reset(run)
+        self.observe(t_s, aircraft, powertrain, None, None, None)
 
-    def observe(
-        self,
-        t_s: float,
-        aircraft: AircraftState,
-        powertrain: PowertrainState,
-        intent: LeverIntent | None,
-        state: LeverState | None,
-        scene: HapticScene | None,
-    ) -> None:
-        """An exchange step's parts: the frames due put on host/observer, while anyone reads it."""
+    def observe(self, t_s: float, *parts: Any, idle: bool = False) -> None:
+        """An exchange step's parts (aircraft, powertrain, intent, lever state, scene: as
+        `FrameSchedule.offer`'s): the frames due put on host/observer while anyone reads it
+        (`idle`: the loop does not step, a frame now and then). While no one reads, none is
+        made, and the schedule starts afresh with the next reader."""
+        if not self.observer.matched:
+            self._frames.reset()
+            return
+        aircraft, powertrain, intent, state, scene = parts
+        if intent is None:  # an external pilot: the newest intent another session put
+            intent = self.outside_intent
+        now = time.monotonic()
+        reads: tuple[tuple[str, int, int], ...] = ()
+        if now - self._reads_at >= 1.0:
+            self._reads_at = now
+            for key in (self.bus.keys.state, self.bus.keys.scene, self.bus.keys.intent):
+                st = self.bus.stats.get(key)
+                reads += ((relative(key), st.received, st.rejected),)
+        sched = self._frames
+        args = (t_s, aircraft, powertrain, intent, state, scene, reads)
+        frames = sched.idle(*args) if idle else sched.offer(*args)
+        if reads and not frames:
+            self._reads_at = -1e18  # not put: at the next frame
+        for frame in frames:
+            self.observer.put(frame)
+
+    def flush(self) -> None:
+        """The last step's frame, if it was not put (before an event: its state goes first)."""
         if self.observer.matched:
-            for frame in self._frames.offer(t_s, aircraft, powertrain, intent, state, scene):
+            for frame in self._frames.flush():
                 self.observer.put(frame)
 
     def _stats_key(self, key: str) -> str:
@@ -282,6 +304,7 @@ class RunControl:
 
     def _on_intent(self, msg: LeverIntent, key: str) -> None:
         if msg.source != "web":
+            self.outside_intent = msg
             self._refuse(
                 key, f"intent source {msg.source[:20]!r} is not the web's", "intent_refused"
             )

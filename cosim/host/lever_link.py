@@ -32,11 +32,15 @@ class LeverLink(Protocol):
     takes over). `last_scene` is the scene of the last exchange; `healthy` whether the lever
     answers; `lost_count` how often it was lost; `pop_events` the link's events since the last
     call; `pump` reads what waits for the link while the host is paused; `bus` the link's own
-    bus (None: none, or the host's).
+    bus (None: none, or the host's); `newest_state` the newest lever state the link read,
+    flown or not (a state it judged stale or out of its stroke too: what an observer is shown).
     """
 
     @property
     def last_scene(self) -> HapticScene | None: ...
+
+    @property
+    def newest_state(self) -> LeverState | None: ...
 
     @property
     def healthy(self) -> bool: ...
@@ -75,6 +79,7 @@ class InProcessLink:
     def __init__(self, controller: LeverController) -> None:
         self.controller = controller
         self.last_scene: HapticScene | None = None
+        self.newest_state: LeverState | None = None
 
     def exchange(
         self,
@@ -85,7 +90,7 @@ class InProcessLink:
         cues_on: bool = True,
     ) -> LeverState:
         scene, state = self.controller.exchange(step, t_s, pt, intent, cues_on)
-        self.last_scene = scene
+        self.last_scene, self.newest_state = scene, state
         return state
 
     def pop_events(self) -> list[Event]:

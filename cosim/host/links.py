@@ -17,7 +17,10 @@ taken back at the next exchange, without restarting the host.
   time; the states and scenes wait in Zenoh's FIFOs for the exchanging thread).
 
 Both also publish the step's powertrain state on host/powertrain and the pilot's intent on
-lever/intent for observers (the web view), and they count link-level events (`events`).
+lever/intent, each only while someone subscribes: a device's stand-in hand reads the intent
+(`lever.protocol_device`), observers of one's own the powertrain (the web view reads the
+host's frames instead, host/observer: cosim.host.observer_frames); and they count link-level
+events (`events`).
 `cosim.bus.pacing.Pacer` paces the real-time loops.
 """
 
@@ -140,6 +143,11 @@ class _BusLink:
     @property
     def healthy(self) -> bool:
         return self.up and self.watch.alive()
+
+    @property
+    def newest_state(self) -> LeverState | None:
+        """The newest lever state read, flown or not (lockstep: the last reply's)."""
+        return self.last_state
 
     def wait_for_lever(self, timeout_s: float = 10.0) -> bool:
         """Block until a lever controller's liveliness token is seen."""
@@ -491,6 +499,12 @@ class RealtimeLink(_BusLink):
         self._mark_up(t_s)
         self.last_state = state
         return state
+
+    @property
+    def newest_state(self) -> LeverState | None:
+        """The newest state that passed the one-source gate, flown or not: one the exchange
+        judged stale, out of its stroke or before the device's DeviceInfo is shown as it came."""
+        return self._state.last
 
     def not_ready(self) -> str:
         """Why an exchange now would not fly the lever's state ("" when it would): the

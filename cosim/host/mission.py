@@ -248,8 +248,8 @@ class _Host:
         self.lever_stats: dict[str, Any] | None = None
         """`cosim lever --json`'s statistics at its stop (its bus rejections by reason)."""
         self.own_pilot = False
-        self.base_tick = 0
-        """Ticks flown by earlier runs of this host (a reset continues the clock)."""
+        self.base_tick, self.runs = 0, 0
+        """Ticks flown by earlier runs (a reset continues the clock); runs started so far."""
         self.end_tick = 0
         self.max_time_override = max_time_s
         self.wall_s = 0.0
@@ -369,7 +369,15 @@ class _Host:
             time.sleep(0.01)
             self._commands(control, t_s)
             if link is not None:
-                link.pump()
+                link.pump()  # and a frame now and then (a real device's handle still moves)
+                parts = (
+                    loop.ac_state,
+                    loop.pt_state,
+                    loop.intent,
+                    link.newest_state,
+                    link.last_scene,
+                )
+                control.observe(t_s, *parts, idle=True)
             if not self.paused and pacer is not None:
                 pacer.reset()
         if pacer is not None:
@@ -391,6 +399,7 @@ class _Host:
         if self.recorder is not None:
             self.recorder.write(self.keys.events, ev.t_s, ev)
         if self.control is not None:
+            self.control.flush()  # the state before the event goes first
             self.control.events.put(ev, t_s=ev.t_s)
         if self.on_event is not None:
             self.on_event(ev)
@@ -415,8 +424,8 @@ class _Host:
     def _start(self) -> _Loop:
         sc, ac, pt = self.sc, self.aircraft, self.powertrain
         t0 = self.base_tick / TICK_HZ
-        first = self.control.new_run() if self.control is not None else 0  # its 1st frame's seq
-        self._event(t0, "start", sc.name, first)  # the mode is in the recording's metadata
+        self.runs += 1  # the start event's value and its frames' run (ObserverFrame)
+        self._event(t0, "start", sc.name, self.runs)  # the mode is in the recording's metadata
         self._event(t0, "phase", ac.phase)
         pt_state = pt.state(t0, seq=0)
         loop = _Loop(
@@ -432,6 +441,8 @@ class _Host:
             jsb_Hz=sc.jsbsim_Hz,
         )
         self.stats = loop.stats
+        if self.control is not None:  # its first frame, at its start
+            self.control.new_run(self.runs, t0, loop.ac_state, pt_state)
         if self.mode == "realtime":
             from cosim.bus.pacing import REALTIME_SPIN_NORM, Pacer  # a bus mode: module doc
 
@@ -518,12 +529,8 @@ class _Host:
     def _after_step(self, loop: _Loop, t: float) -> None:
         """Statistics, the aircraft state at its rate, phase events, recording, observer."""
         ac, rec = self.aircraft, self.recorder
-        pt_state, scene, lever_state, intent = (
-            loop.pt_state,
-            loop.scene,
-            loop.lever_state,
-            loop.intent,
-        )
+        pt_state, scene = loop.pt_state, loop.scene
+        lever_state, intent = loop.lever_state, loop.intent
         loop.stats.add(pt_state, scene, lever_state)
         due = int(loop.tick * AIRCRAFT_HZ // TICK_HZ)
         if due != loop.ac_due:
@@ -534,8 +541,8 @@ class _Host:
                 rec.write(self.keys.aircraft, t, loop.ac_state)
             if self.control is not None:
                 self.control.aircraft.put(loop.ac_state, t_s=t)
-        if self.control is not None:
-            self.control.observe(t, loop.ac_state, pt_state, intent, lever_state, scene)
+        if self.control is not None and self.link is not None:  # the newest state, flown or not
+            self.control.observe(t, loop.ac_state, pt_state, intent, self.link.newest_state, scene)
         if ac.phase != loop.phase:
             loop.phase = ac.phase
             self._event(t, "phase", loop.phase)
@@ -586,15 +593,7 @@ class _Host:
         st = self.stats or RunStats(self.sc.soc0_norm)
         ac = self.aircraft
         s = summary(
-            st,
-            self.powertrain,
-            ac.completed,
-            ac.phases_reached,
-            self.t_s,
-            self.wall_s,
-            self.sc.exchange_ticks / TICK_HZ,
-            self.sc.fuel0_kg,
-            self._bus_summary(st),
-            recording,
-        )
+            st, self.powertrain, ac.completed, ac.phases_reached, self.t_s, self.wall_s,
+            self.sc.exchange_ticks / TICK_HZ, self.sc.fuel0_kg, self._bus_summary(st), recording,
+        )  # fmt: skip
         return MissionResult(s, self.events, recording, interrupted)

@@ -56,18 +56,24 @@ def test_a_change_puts_the_step_before_it_and_its_own():
     assert [f.powertrain.flow_case for f in out] == ["a", "c"]
 
 
-def test_a_view_fed_the_frames_sums_flow_case_and_cue_times_as_one_fed_every_step():
+@pytest.mark.parametrize("n", [6000, 5999])  # the last step on the 30 Hz grid, and off it
+def test_a_view_fed_the_frames_sums_flow_case_and_cue_times_as_one_fed_every_step(n):
+    """Every step's streams into one view, the frames (and, at the end, `flush`: the host's
+    at the mission's end event) into another: the same sums, the same last state."""
     every, framed = View(), View()
     fs = FrameSchedule(30.0)
     n_frames = 0
-    for t, a, p, i, s, sc in _steps(6000):
+    for t, a, p, i, s, sc in _steps(n):
         for key, msg in (("lever/scene", sc), ("lever/intent", i), ("host/powertrain", p),
                          ("host/aircraft", a), ("lever/state", s)):  # fmt: skip
             every.feed(key, msg)
         for f in fs.offer(t, a, p, i, s, sc):
             framed.feed("host/observer", f.__class__(**{**_fields(f), "seq": n_frames}))
             n_frames += 1
-    assert n_frames < 6000 / 2  # far fewer messages than the streams (here ~0.4 of the steps)
+    for f in fs.flush():
+        framed.feed("host/observer", f.__class__(**{**_fields(f), "seq": n_frames}))
+        n_frames += 1
+    assert n_frames < n / 2  # far fewer messages than the streams (here ~0.4 of the steps)
     e, f = every.snapshot(), framed.snapshot()
     assert set(e.flow_time_s) == set(f.flow_time_s) and len(e.flow_time_s) > 2
     for case, s in e.flow_time_s.items():
@@ -95,3 +101,17 @@ def test_without_the_step_before_a_change_the_sums_would_differ():
 
 def _fields(f):
     return {name: getattr(f, name) for name in f.__struct_fields__}
+
+
+def test_idle_frames_come_now_and_then_the_held_one_first():
+    clock = [0.0]
+    fs = FrameSchedule(30.0, clock=lambda: clock[0])
+    fs.offer(0.01, ac(0, 0), pt(0.01), None, None, None)  # put
+    fs.offer(0.02, ac(0, 0), pt(0.02), None, None, None)  # held
+    parts = (0.02, ac(0, 0), pt(0.02), None, lv(0.02, 0.07), None)
+    first = fs.idle(*parts)
+    assert [f.t_s for f in first] == [0.02, 0.02] and first[1].state.position_m == 0.07
+    clock[0] = 0.1
+    assert fs.idle(*parts) == []  # within IDLE_PERIOD_S
+    clock[0] = 0.25
+    assert len(fs.idle(*parts)) == 1

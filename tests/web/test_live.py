@@ -22,10 +22,11 @@ def _pair(run: str):
     return open_bus(BusConfig(run=run, listen=(ep,))), BusConfig(run=run, connect=(ep,))
 
 
-def frame(t, soc=0.8, x=0.05, east=0.0, intent=None):
+def frame(t, soc=0.8, x=0.05, east=0.0, intent=None, run=1):
     return ObserverFrame(
-        t_s=t, aircraft=ac(t, east), powertrain=pt(t, soc=soc), state=lv(t, x), intent=intent
-    )
+        t_s=t, run=run, aircraft=ac(t, east), powertrain=pt(t, soc=soc), state=lv(t, x),
+        intent=intent,
+    )  # fmt: skip
 
 
 def _probe(host, link):
@@ -151,9 +152,9 @@ def test_a_runs_first_frames_read_in_the_pass_of_its_start_are_kept():
 
 def test_at_a_reset_the_old_runs_frames_read_after_the_start_are_dropped():
     """At a reset the old run's last frames and the new run's `start` wait together; the pass
-    reads the start first (above), then the frames. The start's value is the seq of the new
-    run's first frame (cosim.host.mission), so the old ones are dropped, not drawn into the new
-    run's picture (before the frames, they were kept: a known gap at session 38's stop)."""
+    reads the start first (above), then the frames. The start's value is the new run's number
+    (cosim.host.mission), so the old run's frames are dropped, not drawn into the new run's
+    picture (before the frames, they were kept: a known gap at session 38's stop)."""
     from web.live import LiveLink
     from web.view import View
 
@@ -168,11 +169,11 @@ def test_at_a_reset_the_old_runs_frames_read_after_the_start_are_dropped():
         events = host.publisher(k.events, Event, reliable=True)
         behind = _probe(host, link)
         assert frames.wait_matching(30.0) and events.wait_matching(30.0)
-        for i in range(3):  # the old run, up to its reset: seqs 0-2, SoC 50 %, 5 km east
-            frames.put(frame(100.0 + 0.5 * i, soc=0.5, east=5000.0))
-        events.put(Event(kind="start", detail="default", value=float(frames.seq)), t_s=101.5)
-        for i in range(2):  # the new run: seqs 3-4, SoC 90 %, at the airfield
-            frames.put(frame(101.5 + 0.5 * i, soc=0.9, east=0.0))
+        for i in range(3):  # the old run (1), up to its reset: SoC 50 %, 5 km east
+            frames.put(frame(100.0 + 0.5 * i, soc=0.5, east=5000.0, run=1))
+        events.put(Event(kind="start", detail="default", value=2.0), t_s=101.5)
+        for i in range(2):  # the new run (2): SoC 90 %, at the airfield
+            frames.put(frame(101.5 + 0.5 * i, soc=0.9, east=0.0, run=2))
         behind()
         link.read()
         s = view.snapshot()
@@ -186,9 +187,11 @@ def test_at_a_reset_the_old_runs_frames_read_after_the_start_are_dropped():
         host.close()
 
 
-def test_a_message_the_view_cannot_take_stops_neither_its_key_nor_the_others():
-    """`View.feed` raising on every other frame (a bug of the view's): each is logged (the
-    first few) and counted, and the pass goes on, on that key and the keys read after it."""
+def test_a_message_the_view_cannot_take_stops_neither_its_pass_nor_its_key():
+    """`View.feed` raising on host/events (a bug of the view's, on the key read first in each
+    pass): each is logged (the first few) and counted, and the same pass goes on, to the next
+    event and to the frames after it (caught a pass at a time, not a message at a time, the
+    frames would wait for the next pass: the one pass here would not reach them)."""
     from web.live import LiveLink
     from web.view import View
 
@@ -197,24 +200,64 @@ def test_a_message_the_view_cannot_take_stops_neither_its_key_nor_the_others():
     feed = view.feed
 
     def broken(key, msg, wall_s=None):
-        if isinstance(msg, ObserverFrame) and msg.seq % 2 == 0:
+        if isinstance(msg, Event) and msg.kind == "bad":
             raise RuntimeError("a view bug")
         feed(key, msg, wall_s)
 
     view.feed = broken  # type: ignore[method-assign]
     link = LiveLink(cfg, view)
     try:
+        link._stop.set()  # one pass by hand
+        link._intake.join(5.0)
         pub = host.publisher(host.keys.observer, ObserverFrame, reliable=True)
         events = host.publisher(host.keys.events, Event, reliable=True)
+        behind = _probe(host, link)
         assert pub.wait_matching(30.0) and events.wait_matching(30.0)
+        for i in range(4):
+            events.put(Event(kind="bad" if i % 2 == 0 else "phase", detail="cruise"), t_s=0.1)
         for i in range(10):
             pub.put(frame(0.01 * i))
-        events.put(Event(kind="phase", detail="cruise"), t_s=0.1)
-        st = lambda: view.stats.get("host/observer")  # noqa: E731
-        assert wait_for(lambda: st() is not None and st().last_seq == 9, 30.0), st()
-        assert wait_for(lambda: link.failed == 5, 30.0), link.failed
-        assert st().count == 5
-        assert wait_for(lambda: view.stats.get("host/events") is not None, 30.0)
+        behind()
+        link.read()
+        assert link.failed == 2
+        assert view.stats["host/events"].count == 2  # the good events of that pass
+        st = view.stats["host/observer"]
+        assert st.count == 10 and st.last_seq == 9, st  # and every frame, in the same pass
     finally:
         link.close()
+        host.close()
+
+
+def test_a_host_whose_frames_no_one_read_starts_afresh_with_the_next_reader():
+    """While no one subscribes, the host makes no frames, and its schedule starts afresh: a
+    view that attaches later gets the current step first, not a step held from when the last
+    view left (a held frame minutes old would be the new view's start: its SoC, fuel and
+    flown time)."""
+    from cosim.host.control import RunControl
+    from web.live import LiveLink
+    from web.view import View
+
+    host, cfg = _pair("lv6")
+    control = RunControl(host)
+    parts = lambda t, case: (ac(t, 0.0), pt(t, case=case, soc=0.5), None, None, None)  # noqa: E731
+    try:
+        control.new_run(1, 0.0, ac(0.0, 0.0), pt(0.0, soc=0.5))
+        first = LiveLink(cfg, View())
+        assert wait_for(lambda: control.observer.matched, 30.0)
+        control.observe(0.00, *parts(0.00, "a"))  # put
+        control.observe(0.01, *parts(0.01, "a"))  # held (the next grid point is at 1/30 s)
+        first.close()
+        assert wait_for(lambda: not control.observer.matched, 30.0)
+        control.observe(300.0, *parts(300.0, "a"))  # no one reads: not made
+        view = View()
+        link = LiveLink(cfg, view)
+        try:
+            assert wait_for(lambda: control.observer.matched, 30.0)
+            control.observe(600.0, *parts(600.0, "c"))  # a change: a held frame would go first
+            st = lambda: view.stats.get("host/observer")  # noqa: E731
+            assert wait_for(lambda: st() is not None and st().count >= 1, 30.0)
+            assert st().count == 1 and view.snapshot().powertrain.t_s == 600.0, st()
+        finally:
+            link.close()
+    finally:
         host.close()

@@ -3,6 +3,8 @@
 import itertools
 import math
 
+import pytest
+
 from cosim.contracts.messages import (
     AircraftState,
     Command,
@@ -250,3 +252,46 @@ def test_end_summary_panel_shows_the_figures():
     h = panels.summary_html(v.snapshot())
     assert "time limit 10 s" in h and "c: 10 s" in h and 'id="summary-losses">1<' in h
     assert "80.0 / 80.0 %" in h
+
+
+def _frame(t, run=1, seq=0, soc=0.8, reads=()):
+    from cosim.contracts.messages import ObserverFrame
+
+    return ObserverFrame(
+        seq=seq, t_s=t, run=run, aircraft=ac(t, 0.0), powertrain=pt(t, soc=soc),
+        state=lv(t, 0.05, seq=seq), host_reads=reads,
+    )  # fmt: skip
+
+
+def test_the_hosts_reads_in_a_frame_are_lines_of_their_own():
+    v = View()
+    v.feed("host/observer", _frame(1.0, reads=(("lever/state", 1000, 3),)), wall_s=10.0)
+    v.feed("host/observer", _frame(1.1, seq=1, reads=(("lever/state", 1400, 3),)), wall_s=11.0)
+    st = v.snapshot(now_wall_s=11.0).stats
+    line = st["lever/state (read by the host)"]
+    assert line["count"] == 1400 and line["rejected"] == 3 and line["lost"] == -1
+    assert line["rate_Hz"] == pytest.approx(400.0)  # received a wall second
+    assert st["lever/state (in host/observer)"]["lost"] == -1
+    assert st["host/observer"]["count"] == 2 and st["host/observer"]["lost"] == 0
+
+
+def test_the_summary_takes_the_frames_of_the_last_steps_read_after_the_end():
+    """The mission's end event is read first in its pass; the frames of its last steps come
+    after it: the summary is worked out again with them (the final SoC is the last frame's)."""
+    v = View()
+    v.feed("host/events", Event(t_s=0.0, kind="start", detail="default", value=1.0))
+    v.feed("host/observer", _frame(0.0, soc=0.9))
+    v.feed("host/events", Event(t_s=40.0, kind="time_limit", detail="40 s"))
+    v.feed("host/observer", _frame(40.0, seq=1, soc=0.7))
+    s = v.snapshot().summary
+    assert s["soc_final_pct"] == pytest.approx(70.0) and s["sim_time_s"] == pytest.approx(40.0)
+
+
+def test_a_start_value_that_is_no_run_number_drops_no_frame():
+    """A peer's malformed start event (value inf, NaN, -1, 1e30, 2.5): taken as no number (0),
+    so every frame is still shown, and feed never raises."""
+    for bad in (math.inf, math.nan, -1.0, 1e30, 2.5):
+        v = View()
+        v.feed("host/events", Event(t_s=0.0, kind="start", value=bad))
+        v.feed("host/observer", _frame(0.5, run=1))
+        assert v.frames_dropped == 0 and v.snapshot().powertrain is not None, bad
