@@ -46,8 +46,8 @@ FIRST = (EVENTS,)
 frames that came behind it in the same pass are kept. Read last, they were cleared with it, a
 whole pass of them, and a pass of a starved view spans more than 20 ms: in a `./test` run the
 summary of a x10 mission began 2.8 s late (37.2 s of 40 flown). The old run's frames read
-after the `start` (at a reset, in the same pass) are dropped by their seq: the event's value is
-the seq of the new run's first frame (web/view.py `_frame_locked`)."""
+after the `start` (at a reset, in the same pass) are dropped by their run number: the event's
+value is the new run's (web/view.py `_frame_locked`)."""
 
 
 class LiveLink:

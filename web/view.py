@@ -310,6 +310,8 @@ class View:
             st = self.stats.get(f"{key} (read by the host)")
             if st is None:
                 st = self.stats[f"{key} (read by the host)"] = KeyStats(carried=True, lost=-1)
+            if received < st.count:  # a new host: its counts start again
+                st.seq_marks.clear()
             st.count, st.rejected = received, rejected
             st.last_wall_s = wall
             st.seq_marks.append((wall, received))
@@ -418,6 +420,8 @@ class View:
         with self._lock:
             was = self.peers.get(name)
             self.peers[name] = alive
+            if name == "host" and not alive:
+                self._run = 0  # the next host numbers its runs from 1 again
             if was is not None and was != alive:
                 self._event_locked(self.t_s, f"{name} {'joined' if alive else 'lost'}")
 

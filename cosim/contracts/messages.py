@@ -237,11 +237,12 @@ class ObserverFrame(Msg, frozen=True, kw_only=True):
     step), with the step before any event it puts; while paused, 5 a wall second
     (cosim/host/observer_frames.py). Each part is the host's newest at `t_s`, with its own
     `seq` and `t_s`: the aircraft, the powertrain, the intent (the one flown: the pilot's or
-    the web's; with an external pilot, the newest another session put on lever/intent, e.g. a
-    device's stand-in hand), and the lever's newest state and scene as the host read them,
-    flown or not (None before the first). `run`: the host's run number (1, then +1 at each
+    the web's; with an external pilot, the newest another session put on lever/intent in the
+    last second, e.g. a device's stand-in hand), and the lever's newest state and scene as
+    the host read them, flown or not (None before the first). `run`: the host's run number (1, then +1 at each
     reset; a `start` event's value). `host_reads`, about once a wall second: (key, received,
-    rejected) of the lever's streams as the host read them, the rest of the time empty.
+    rejected) of the lever's keys the host read (lever/state and lever/scene in real time,
+    lever/reply in lockstep, lever/intent), the rest of the time empty.
     """
 
     run: int = 0

@@ -184,6 +184,10 @@ def start(
         raise
 
 
+OUTSIDE_INTENT_S = 1.0
+"""How long another session's intent is shown as an external pilot's (`RunControl.observe`)."""
+
+
 class RunControl:
     """The host's bus I/O beyond the lever link: host/aircraft, host/events and the observers'
     frames (host/observer: `new_run`, `observe`, `flush`; cosim.host.observer_frames) out, the
@@ -209,11 +213,11 @@ class RunControl:
         # the run's streams in one, decimated, for observers (cosim.host.observer_frames)
         self.observer = bus.publisher(k.observer, ObserverFrame, observers_only=True, express=False)
         self._frames = FrameSchedule(AIRCRAFT_HZ)
-        self.run = 0
-        """The run number (`new_run`)."""
-        self.outside_intent: LeverIntent | None = None
-        """The newest intent of another session's that is not the web's (an external pilot's
-        stand-in hand, e.g. a test's or `cosim check-lever`'s): refused, and shown."""
+        self.external_pilot = False
+        self.outside_intent: tuple[LeverIntent, float] | None = None
+        """The newest intent of another session's that is not the web's, and when it came (an
+        external pilot's stand-in hand: a test's, `cosim check-lever`'s): refused, and shown in
+        the frames while the pilot is external and it is fresh (`OUTSIDE_INTENT_S`)."""
         self._reads_at = -1e18
         self._lock = threading.Lock()
         self._cmd_q: deque[Command] = deque()
@@ -230,11 +234,14 @@ class RunControl:
             remote_only=True,
         )
 
-    def new_run(self, run: int, t_s: float, aircraft: Any, powertrain: Any) -> None:
-        """Run `run` starts (its `start` event was put): its first frame, the schedule afresh."""
-        self.run = run
+    def new_run(self, run: int, t_s: float, *parts: Any, external: bool = False) -> None:
+        """Run `run` starts (its `start` event was put): the schedule afresh and its first
+        frame (`parts` as `observe`'s). `external`: its pilot is external (a real lever's
+        hand, or a device's stand-in hand that another session moves on lever/intent)."""
+        self.external_pilot = external
+        self.outside_intent = None
         self._frames.reset(run)
-        self.observe(t_s, aircraft, powertrain, None, None, None)
+        self.observe(t_s, *parts)
 
     def observe(self, t_s: float, *parts: Any, idle: bool = False) -> None:
         """An exchange step's parts (aircraft, powertrain, intent, lever state, scene: as
@@ -245,15 +252,15 @@ class RunControl:
             self._frames.reset()
             return
         aircraft, powertrain, intent, state, scene = parts
-        if intent is None:  # an external pilot: the newest intent another session put
-            intent = self.outside_intent
         now = time.monotonic()
+        outside = self.outside_intent
+        if intent is None and self.external_pilot and outside is not None:
+            # the newest intent another session put for the device's stand-in hand, while fresh
+            intent = outside[0] if now - outside[1] < OUTSIDE_INTENT_S else None
         reads: tuple[tuple[str, int, int], ...] = ()
         if now - self._reads_at >= 1.0:
             self._reads_at = now
-            for key in (self.bus.keys.state, self.bus.keys.scene, self.bus.keys.intent):
-                st = self.bus.stats.get(key)
-                reads += ((relative(key), st.received, st.rejected),)
+            reads = self._reads()
         sched = self._frames
         args = (t_s, aircraft, powertrain, intent, state, scene, reads)
         frames = sched.idle(*args) if idle else sched.offer(*args)
@@ -261,6 +268,18 @@ class RunControl:
             self._reads_at = -1e18  # not put: at the next frame
         for frame in frames:
             self.observer.put(frame)
+
+    def _reads(self) -> tuple[tuple[str, int, int], ...]:
+        """(key, received, rejected) of the lever's keys this host read (lockstep: its
+        replies; real time: the states and scenes), and the intents, from the bus's counters
+        (read without adding a key to them: the run's summary lists the keys it read)."""
+        k = self.bus.keys
+        counts = self.bus.stats.snapshot()["keys"]
+        return tuple(
+            (relative(key), counts[key]["received"], counts[key]["rejected"])
+            for key in (k.state, k.scene, k.reply, k.intent)
+            if key in counts and counts[key]["received"]
+        )
 
     def flush(self) -> None:
         """The last step's frame, if it was not put (before an event: its state goes first)."""
@@ -304,7 +323,7 @@ class RunControl:
 
     def _on_intent(self, msg: LeverIntent, key: str) -> None:
         if msg.source != "web":
-            self.outside_intent = msg
+            self.outside_intent = (msg, time.monotonic())
             self._refuse(
                 key, f"intent source {msg.source[:20]!r} is not the web's", "intent_refused"
             )

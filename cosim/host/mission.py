@@ -425,7 +425,7 @@ class _Host:
         sc, ac, pt = self.sc, self.aircraft, self.powertrain
         t0 = self.base_tick / TICK_HZ
         self.runs += 1  # the start event's value and its frames' run (ObserverFrame)
-        self._event(t0, "start", sc.name, self.runs)  # the mode is in the recording's metadata
+        self._event(t0, "start", sc.name, float(self.runs))  # the mode: the recording's metadata
         self._event(t0, "phase", ac.phase)
         pt_state = pt.state(t0, seq=0)
         loop = _Loop(
@@ -441,8 +441,9 @@ class _Host:
             jsb_Hz=sc.jsbsim_Hz,
         )
         self.stats = loop.stats
-        if self.control is not None:  # its first frame, at its start
-            self.control.new_run(self.runs, t0, loop.ac_state, pt_state)
+        if self.control is not None and self.link is not None:  # its first frame, at its start
+            parts = (loop.ac_state, pt_state, None, self.link.newest_state, self.link.last_scene)
+            self.control.new_run(self.runs, t0, *parts, external=sc.pilot == "external")
         if self.mode == "realtime":
             from cosim.bus.pacing import REALTIME_SPIN_NORM, Pacer  # a bus mode: module doc
 

@@ -241,7 +241,7 @@ def test_a_host_whose_frames_no_one_read_starts_afresh_with_the_next_reader():
     control = RunControl(host)
     parts = lambda t, case: (ac(t, 0.0), pt(t, case=case, soc=0.5), None, None, None)  # noqa: E731
     try:
-        control.new_run(1, 0.0, ac(0.0, 0.0), pt(0.0, soc=0.5))
+        control.new_run(1, 0.0, ac(0.0, 0.0), pt(0.0, soc=0.5), None, None, None)
         first = LiveLink(cfg, View())
         assert wait_for(lambda: control.observer.matched, 30.0)
         control.observe(0.00, *parts(0.00, "a"))  # put
@@ -260,4 +260,93 @@ def test_a_host_whose_frames_no_one_read_starts_afresh_with_the_next_reader():
         finally:
             link.close()
     finally:
+        host.close()
+
+
+@pytest.mark.slow
+def test_a_view_on_a_lockstep_mission_sums_what_the_host_flew():
+    """A whole mission, watched: `run_mission` in lockstep (its lever controller in a process
+    of its own) with a view attached before the flight. The view's time per flow case, summed
+    over the host's frames, equals the host's own summary (a count of exchange steps); its
+    last powertrain state is the one at the mission's end event (the frame put before it);
+    the lever state came in the frames; the host's reads are lines of their own (lockstep:
+    its replies). Slow: the short mission."""
+    from cosim.host.mission import run_mission
+    from web.live import LiveLink
+    from web.view import View
+
+    view = View()
+    links = []
+
+    def attach(info):  # before the flight (the host waits for on_start)
+        link = LiveLink(BusConfig(run="lv7", connect=(info["bus_endpoint"],)), view)
+        links.append(link)
+        assert wait_for(lambda: view.peers.get("host"), 30.0)  # the sessions are connected
+        import time
+
+        time.sleep(1.0)  # and the view's subscriptions reached the host (its matching status)
+
+    try:
+        r = run_mission(
+            "short", mode="lockstep", run_id="lv7", listen=f"tcp/127.0.0.1:{free_port()}",
+            on_start=attach, max_time_s=20.01,  # its end off the frames' 30 Hz grid
+        )  # fmt: skip
+        end = next(e for e in r.events if e.kind in ("completed", "time_limit"))
+        assert wait_for(lambda: view.summary is not None, 30.0)
+        assert wait_for(lambda: view.snapshot().powertrain.t_s == end.t_s, 30.0)
+    finally:
+        for link in links:
+            link.close()
+    s = view.snapshot()
+    host_flow = r.summary["time_in_flow_case_s"]
+    seen = {k: round(v, 3) for k, v in s.flow_time_s.items() if k != "none"}
+    assert seen == {k: v for k, v in host_flow.items() if v}, (seen, host_flow)
+    assert s.lever is not None and view.frames_dropped == 0
+    assert s.stats["lever/reply (read by the host)"]["count"] > 0
+    assert view.run_epoch == 1  # its start event seen (the host's run 1)
+
+
+def test_an_external_pilots_stand_in_intent_is_shown_only_while_fresh():
+    """With an external pilot the host flies no intent; the newest one another session put on
+    lever/intent (a device's stand-in hand) goes in the frames while it is fresh, and never
+    with a pilot of the host's own (a refused, old intent is not 'the intent')."""
+    from cosim.host import control as ctl
+
+    host, cfg = _pair("lv8")
+    control = ctl.RunControl(host)
+    other = open_bus(cfg)
+    frames = other.poller(other.keys.observer, ObserverFrame, 64)
+    hand = other.publisher(other.keys.intent, LeverIntent, reliable=True)
+    parts = lambda t: (ac(t, 0.0), pt(t), None, None, None)  # noqa: E731
+
+    seen: list[ObserverFrame] = []
+
+    def frame_at(t):
+        def there():
+            seen.extend(iter(frames.poll, None))
+            return any(f.t_s == t for f in seen)
+
+        assert wait_for(there, 30.0), [f.t_s for f in seen]
+        return [f for f in seen if f.t_s == t][-1]
+
+    def hand_at(t):
+        hand.put(LeverIntent(position_m=0.07, source="test"), t_s=t)
+        assert wait_for(lambda: (control.outside_intent or (None, 0))[0] is not None, 30.0)
+
+    try:
+        assert wait_for(lambda: control.observer.matched, 30.0) and hand.wait_matching(30.0)
+        control.new_run(1, 0.0, *parts(0.0))  # the host's own pilot
+        hand_at(0.1)
+        control.observe(1.0, *parts(1.0))
+        assert frame_at(1.0).intent is None  # refused, and not shown
+        control.new_run(2, 2.0, *parts(2.0), external=True)
+        hand_at(2.1)
+        control.observe(3.0, *parts(3.0))
+        f = frame_at(3.0)
+        assert f.intent is not None and f.intent.position_m == 0.07 and f.run == 2
+        control.outside_intent = (control.outside_intent[0], -1e9)  # it came long ago
+        control.observe(4.0, *parts(4.0))
+        assert frame_at(4.0).intent is None
+    finally:
+        other.close()
         host.close()

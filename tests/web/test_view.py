@@ -295,3 +295,22 @@ def test_a_start_value_that_is_no_run_number_drops_no_frame():
         v.feed("host/events", Event(t_s=0.0, kind="start", value=bad))
         v.feed("host/observer", _frame(0.5, run=1))
         assert v.frames_dropped == 0 and v.snapshot().powertrain is not None, bad
+
+
+def test_a_new_host_process_is_followed_though_its_runs_start_again_at_1():
+    """After a host that reached run 3, a new host's frames (run 1, seq from 0 again) are
+    shown: its seq going back, or the old host's liveliness gone, says it is another host."""
+    for how in ("seq", "liveliness"):
+        v = View()
+        v.feed("host/events", Event(t_s=0.0, kind="start", value=3.0))
+        v.feed("host/observer", _frame(50.0, run=3, seq=900))
+        if how == "liveliness":
+            v.set_peer("host", True)
+            v.set_peer("host", False)
+            v.feed("host/observer", _frame(0.5, run=1, seq=950))  # (seqs happen to be higher)
+        else:
+            v.feed("host/observer", _frame(0.5, run=1, seq=0))
+        assert v.frames_dropped == 0 and v.snapshot().powertrain.t_s == 0.5, how
+        v.feed("host/observer", _frame(0.6, run=2, seq=951))
+        v.feed("host/observer", _frame(0.7, run=1, seq=952))  # an older run than the newest
+        assert v.frames_dropped == 1, how
