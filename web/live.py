@@ -39,7 +39,10 @@ message is in the view at most ~20 ms after it arrived, and the read is one batc
 
 FIFO = 8192
 """Samples a key's FIFO holds: ~27 s of host/observer at x10 (~300 frames a second; beyond it:
-module docstring)."""
+module docstring). A full one costs memory: 8,000 frames waiting took a process from 62 to
+131 MB here (~8.6 kB a frame of ~1.4 kB: Zenoh keeps more than the payload). When the view
+read the streams, six such FIFOs of a view that fell behind at x20 took `cosim web` to
+1.2 GB (`cosim bench --only realtime`, docs/web.md "Session 39")."""
 
 FIRST = (EVENTS,)
 """Read first in each pass: a run's `start` event clears the picture, so the new run's first
