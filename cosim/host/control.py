@@ -13,6 +13,8 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
+import msgspec
+
 from cosim.bus import DEFAULT_PORT, Bus, BusConfig, open_bus
 from cosim.contracts.errors import UserError
 from cosim.contracts.keys import COMMANDS, relative
@@ -259,13 +261,14 @@ class RunControl:
             intent = outside[0] if now - outside[1] < OUTSIDE_INTENT_S else None
         reads: tuple[tuple[str, int, int], ...] = ()
         if now - self._reads_at >= 1.0:
-            self._reads_at = now
             reads = self._reads()
         sched = self._frames
         args = (t_s, aircraft, powertrain, intent, state, scene, reads)
         frames = sched.idle(*args) if idle else sched.offer(*args)
-        if reads and not frames:
-            self._reads_at = -1e18  # not put: at the next frame
+        if reads and frames:
+            self._reads_at = now  # put: the next in a second
+        elif now - self._reads_at >= 1.0 and not reads:
+            self._reads_at = now - 0.8  # nothing read yet: look again in 0.2 s
         for frame in frames:
             self.observer.put(frame)
 
@@ -282,10 +285,11 @@ class RunControl:
         )
 
     def flush(self) -> None:
-        """The last step's frame, if it was not put (before an event: its state goes first)."""
+        """The last step's frame, if it was not put (before an event: its state goes first),
+        with the host's reads as they are now (the mission's end: its final counts)."""
         if self.observer.matched:
             for frame in self._frames.flush():
-                self.observer.put(frame)
+                self.observer.put(msgspec.structs.replace(frame, host_reads=self._reads()))
 
     def _stats_key(self, key: str) -> str:
         name = key.rsplit("/", 1)[-1]

@@ -350,3 +350,48 @@ def test_an_external_pilots_stand_in_intent_is_shown_only_while_fresh():
     finally:
         other.close()
         host.close()
+
+
+@pytest.mark.slow
+def test_a_paused_run_still_sends_its_frames_now_and_then():
+    """Paused, the host loop does not step, but a real device's handle still moves: the host
+    puts a frame now and then (5 a wall second), at the paused time, with the lever's newest
+    state. A lockstep mission paused from the view's own run control, then resumed. Slow: the
+    short mission, a lever process."""
+    import time
+
+    from cosim.host.mission import run_mission
+    from web.live import LiveLink
+    from web.view import View
+
+    view = View()
+    links, during = [], []
+
+    def operator(link):
+        assert wait_for(lambda: view.t_s > 2.0, 60.0)
+        link.command("pause")
+        assert wait_for(lambda: view.paused, 30.0)
+        time.sleep(0.5)  # the frames of the last steps are in
+        n0, t0 = view.stats["host/observer"].count, view.t_s
+        time.sleep(2.0)
+        during.append((view.stats["host/observer"].count - n0, view.t_s - t0))
+        link.command("resume")
+
+    def attach(info):  # before the flight (the host waits for on_start)
+        link = LiveLink(BusConfig(run="lv9", connect=(info["bus_endpoint"],)), view)
+        links.append(link)
+        assert wait_for(lambda: view.peers.get("host"), 30.0)
+        time.sleep(1.0)  # the view's subscriptions reached the host
+        threading.Thread(target=operator, args=(link,), daemon=True).start()
+
+    try:
+        r = run_mission(
+            "short", mode="lockstep", run_id="lv9", listen=f"tcp/127.0.0.1:{free_port()}",
+            on_start=attach, max_time_s=20.01,
+        )  # fmt: skip
+    finally:
+        for link in links:
+            link.close()
+    assert [e.kind for e in r.events if e.kind in ("pause", "resume")] == ["pause", "resume"]
+    n, dt = during[0]
+    assert n >= 4 and dt == 0.0, during  # ~10 in 2 s; the paused time stood still
