@@ -74,6 +74,14 @@ class KeyStats:
     seq_marks: deque = field(default_factory=lambda: deque(maxlen=400))
     """(wall time, seq) of each message seen (carried streams)."""
 
+    def mark(self, wall_s: float, n: int) -> None:
+        """A carried stream's counter at `wall_s` (its seq, or the host's received count): one
+        lower than the last starts the marks again (a new run's stream, a new host)."""
+        if self.seq_marks and n < self.seq_marks[-1][1]:
+            self.seq_marks.clear()
+        self.seq_marks.append((wall_s, n))
+        self.last_wall_s = wall_s
+
     def rate_Hz(self, now_wall_s: float, window_s: float = 2.0) -> float:
         """Messages a second over the last `window_s` of wall time. The arrivals older than
         the window are dropped as it goes (each is looked at once: it ran at every frame over
@@ -307,16 +315,18 @@ class View:
                 continue
             self._feed_locked(part_name, part, wall, carried=True)
         for key, received, rejected in frame.host_reads:
-            st = self.stats.get(f"{key} (read by the host)")
-            if st is None:
-                st = self.stats[f"{key} (read by the host)"] = KeyStats(carried=True, lost=-1)
-            if received < st.count:  # a new host: its counts start again
-                st.seq_marks.clear()
+            st = self._carried_locked(f"{key} (read by the host)")
             st.count, st.rejected = received, rejected
-            st.last_wall_s = wall
-            st.seq_marks.append((wall, received))
+            st.mark(wall, received)
         if self._summary_at is not None:  # frames of the mission's last steps, read after its end
             self.summary = self._summary_locked(*self._summary_at)
+
+    def _carried_locked(self, line: str) -> KeyStats:
+        """The bus-health line of a stream seen through the host's frames (made on first use)."""
+        st = self.stats.get(line)
+        if st is None:
+            st = self.stats[line] = KeyStats(carried=True, lost=-1)
+        return st
 
     def _feed_locked(self, name: str, msg: Any, wall: float, carried: bool = False) -> None:
         # one line a publisher: two publishers on one key (the host's pilot and the web's
@@ -325,17 +335,10 @@ class View:
         seq = getattr(msg, "seq", -1)
         t_s = float(getattr(msg, "t_s", self.t_s))
         if carried:
-            line = f"{name} ({source + ', ' if source else ''}in {K.OBSERVER})"
-            st = self.stats.get(line)
-            if st is None:
-                st = self.stats[line] = KeyStats(carried=True, lost=-1)
-            if seq < st.last_seq:  # a new run's stream (or publisher): its seqs start again
-                st.seq_marks.clear()
+            st = self._carried_locked(f"{name} ({source + ', ' if source else ''}in {K.OBSERVER})")
             st.count += 1
-            st.last_seq = seq
-            st.last_wall_s = wall
-            st.last_t_s = t_s
-            st.seq_marks.append((wall, seq))
+            st.last_seq, st.last_t_s = seq, t_s
+            st.mark(wall, seq)
         else:
             self._count_locked(f"{name} ({source})" if source else name, seq, wall, t_s)
         if name == K.EVENTS and getattr(msg, "kind", "") == "start":

@@ -39,6 +39,19 @@ def _probe(host, link):
     return lambda: (probe.put(Event(kind="probe")), wait_for(lambda: seen.poll() is not None, 30))
 
 
+def _by_hand(host, link):
+    """`link`'s passes by hand (one `link.read()` is one pass): its intake thread stopped, the
+    host's frame and event publishers matched, and `behind()` (`_probe`)."""
+    link._stop.set()
+    link._intake.join(5.0)
+    k = host.keys
+    frames = host.publisher(k.observer, ObserverFrame, reliable=True)
+    events = host.publisher(k.events, Event, reliable=True)
+    behind = _probe(host, link)
+    assert frames.wait_matching(30.0) and events.wait_matching(30.0)
+    return frames, events, behind
+
+
 def test_the_view_reads_the_hosts_frames_not_the_streams_themselves():
     """A live view subscribes to host/events and host/observer only: the lever's streams and the
     host's own (observers-only publishers) have no match from it, so at x10 none of their
@@ -130,13 +143,7 @@ def test_a_runs_first_frames_read_in_the_pass_of_its_start_are_kept():
     view = View()
     link = LiveLink(cfg, view)
     try:
-        link._stop.set()  # the passes by hand: one read() is one pass
-        link._intake.join(5.0)
-        k = host.keys
-        frames = host.publisher(k.observer, ObserverFrame, reliable=True)
-        events = host.publisher(k.events, Event, reliable=True)
-        behind = _probe(host, link)
-        assert frames.wait_matching(30.0) and events.wait_matching(30.0)
+        frames, events, behind = _by_hand(host, link)
         events.put(Event(kind="start", detail="default", value=0.0), t_s=0.0)
         frames.put(frame(0.0, soc=0.9))  # the run's first state
         frames.put(frame(0.01, soc=0.9))
@@ -162,13 +169,7 @@ def test_at_a_reset_the_old_runs_frames_read_after_the_start_are_dropped():
     view = View()
     link = LiveLink(cfg, view)
     try:
-        link._stop.set()
-        link._intake.join(5.0)
-        k = host.keys
-        frames = host.publisher(k.observer, ObserverFrame, reliable=True)
-        events = host.publisher(k.events, Event, reliable=True)
-        behind = _probe(host, link)
-        assert frames.wait_matching(30.0) and events.wait_matching(30.0)
+        frames, events, behind = _by_hand(host, link)
         for i in range(3):  # the old run (1), up to its reset: SoC 50 %, 5 km east
             frames.put(frame(100.0 + 0.5 * i, soc=0.5, east=5000.0, run=1))
         events.put(Event(kind="start", detail="default", value=2.0), t_s=101.5)
@@ -207,12 +208,7 @@ def test_a_message_the_view_cannot_take_stops_neither_its_pass_nor_its_key():
     view.feed = broken  # type: ignore[method-assign]
     link = LiveLink(cfg, view)
     try:
-        link._stop.set()  # one pass by hand
-        link._intake.join(5.0)
-        pub = host.publisher(host.keys.observer, ObserverFrame, reliable=True)
-        events = host.publisher(host.keys.events, Event, reliable=True)
-        behind = _probe(host, link)
-        assert pub.wait_matching(30.0) and events.wait_matching(30.0)
+        pub, events, behind = _by_hand(host, link)  # one pass by hand
         for i in range(4):
             events.put(Event(kind="bad" if i % 2 == 0 else "phase", detail="cruise"), t_s=0.1)
         for i in range(10):
