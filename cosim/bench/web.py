@@ -14,6 +14,11 @@ shown values and drawn its plots, it measures:
   wall second: ~10 if the run kept up), `web_plot_draws_Hz_x10` (plot redraws a second),
   `web_cpu_cores_x10` (CPU of the run, its lever controller and `cosim web`, in cores; not
   chromium's);
+- the machine beside them: `web_machine_other_cores_x10` (cores busy outside the bench's own
+  processes over the window: a neighbour) and `web_machine_steal_share_x10` (the share of the
+  CPUs' time the hypervisor gave to other machines), both ~0 on an idle machine, and
+  `web_machine_loop_ms_x10` (a fixed Python loop's time right after the window, beside the
+  run: how fast the CPUs were);
 - the work behind those rates, from /proc: `web_main_thread_cpu_ms_per_sim_s_x10` (CPU time of
   the renderer's main thread, the one that runs the page's script, style, layout and paint, per
   second of flight the page showed; also per painted frame and per wall second, and for the
@@ -310,6 +315,45 @@ def _cores(c0: dict[int, float], c1: dict[int, float], dt: float) -> float:
     return round(sum(c1[p] - c0[p] for p in c0 if p in c1) / dt, 2)
 
 
+def machine_ticks() -> list[int]:
+    """The machine's CPU time so far (/proc/stat, all CPUs, clock ticks): user, nice, system,
+    idle, iowait, irq, softirq, steal (a virtual machine's time its hypervisor gave to others)."""
+    with open("/proc/stat") as f:
+        fields = f.readline().split()
+    return [int(x) for x in fields[1:9]]
+
+
+def machine_loop_ms(reps: int = 5) -> float:
+    """The machine's speed now: the fastest of `reps` runs of a fixed pure-Python loop (200,000
+    additions), in ms. The same run of the same code took 0.77 and 1.12 cores at x10 on this
+    virtual machine within a day with no steal and nothing beside it (session 40): its CPUs'
+    speed changes under it, and this reads how fast they are while the bench runs."""
+    best = float("inf")
+    for _ in range(reps):
+        t = time.perf_counter()
+        x = 0
+        for i in range(200_000):
+            x += i
+        best = min(best, time.perf_counter() - t)
+    return round(1e3 * best, 2)
+
+
+def machine_state(t0: list[int], t1: list[int], dt: float, ours_cores: float) -> dict[str, float]:
+    """What else the machine did over a window (`machine_ticks` at its ends, `dt` wall
+    seconds): the cores busy outside the measured processes (`ours_cores`: the bench's own
+    tree), and the share of the CPUs' time the hypervisor took (steal). An idle machine reads
+    ~0 of both; figures measured beside a busy neighbour or under steal are not the project's."""
+    d = [b - a for a, b in zip(t0, t1, strict=True)]
+    total = sum(d)
+    if total <= 0 or dt <= 0:
+        return {"other_cores": 0.0, "steal_share": 0.0}
+    busy_s = (d[0] + d[1] + d[2] + d[5] + d[6]) / _TICKS
+    return {
+        "other_cores": round(max(busy_s / dt - ours_cores, 0.0), 2),
+        "steal_share": round(d[7] / total, 3),
+    }
+
+
 _READ = """() => { const e = document.getElementById('sim-time'); const v = window.fdView3d;
   return {raf: window._fd.raf, vals: window._fd.vals.size, gl_frames: window._fd.gl_frames,
     draws: window.fdPlots.stats.draws, dt: (performance.now() - window._fd.t0) / 1e3,
@@ -342,7 +386,10 @@ def _window(page: Any, cdp: Any, pids: dict[str, int], received: list[int], wind
     k0 = chromium_cpu_s(pids["browser"])
     w0 = main_thread_wait_s(pids["browser"])
     t0 = time.monotonic()
+    mt0 = machine_ticks()
     page.wait_for_timeout(1e3 * window_s)
+    mt1 = machine_ticks()
+    loop_ms = machine_loop_ms()  # after the window (it takes a CPU from the page meanwhile)
     b1, c1 = received[0], {k: cpu_s([p]) for k, p in pids.items()}
     k1 = chromium_cpu_s(pids["browser"])
     w1 = main_thread_wait_s(pids["browser"])
@@ -357,6 +404,8 @@ def _window(page: Any, cdp: Any, pids: dict[str, int], received: list[int], wind
     s1 = _num(r["sim"])
     r["sim_s"] = (s1 - s0) if s0 is not None and s1 is not None else 0.0
     cpu = {k: _cores(c0[k], c1[k], dt) for k in pids}
+    # the bench's tree holds chromium, the view and the run (its children)
+    r["machine"] = {**machine_state(mt0, mt1, dt, cpu["browser"]), "loop_ms": loop_ms}
     return r, (b1 - b0) / dt, cpu, (m0, m1, r["dt"])
 
 
@@ -385,6 +434,10 @@ def _figures(
         f"web_cpu_cores_view_x{tag}": cpu["view"],
         f"web_cpu_cores_browser_x{tag}": round(cpu["browser"] - cpu["run"] - cpu["view"], 2),
         "web_paint_Hz_blank_tab": control_Hz,
+        # the machine beside them over the window: cores busy outside the bench's processes
+        # (a neighbour: ~0 on an idle machine), the hypervisor's steal share of the CPUs, and
+        # how fast its CPUs ran (a fixed Python loop, right after the window, beside the run)
+        **{f"web_machine_{k}_x{tag}": v for k, v in r["machine"].items()},
         # the work behind it, independent of the machine's load: CPU time of the renderer's
         # main thread (procfs, "CrRendererMain") per second of flight the page showed, per
         # painted frame and per wall second

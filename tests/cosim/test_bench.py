@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from cosim.bench import lever as bench_lever
 from cosim.bench.bus import rtt_check
@@ -31,3 +32,39 @@ def test_a_lockstep_exchange_below_the_bare_round_trip_is_flagged():
     assert low["lockstep_exchange_below_bus_rtt"] is True
     assert low["lockstep_exchange_below_bus_rtt_back_to_back"] is True
     assert rtt_check({"lockstep_exchange_p50_us": 17.5}) == {}  # nothing to compare with
+
+
+@pytest.mark.process  # the neighbour
+def test_the_web_bench_reports_what_else_the_machine_did():
+    """`machine_state` against hand-made /proc/stat counts, then against a real neighbour: a
+    child process that burns a CPU for a second must show as other cores (the evidence that a
+    paint rate was, or was not, measured on an idle machine)."""
+    import subprocess
+    import sys
+    import time
+
+    from cosim.bench import web as bench_web
+
+    hz = bench_web._TICKS
+    # 2 s of 2 CPUs: 1 s user, 0.5 s system, 0.1 s steal (of 4 s), the rest idle
+    t0 = [0] * 8
+    t1 = [hz, 0, hz // 2, 2 * hz + hz * 4 // 10, 0, 0, 0, hz // 10]
+    got = bench_web.machine_state(t0, t1, 2.0, ours_cores=0.25)
+    assert got["other_cores"] == round(1.5 / 2.0 - 0.25, 2)
+    assert got["steal_share"] == round((hz // 10) / sum(t1), 3)
+    assert bench_web.machine_state(t0, t1, 2.0, ours_cores=5.0)["other_cores"] == 0.0
+
+    hog = subprocess.Popen(
+        [sys.executable, "-c", "import time\nt=time.time()+3\nwhile time.time()<t: pass"]
+    )
+    try:
+        time.sleep(0.5)
+        a, w0 = bench_web.machine_ticks(), time.monotonic()
+        time.sleep(1.0)
+        b, dt = bench_web.machine_ticks(), time.monotonic() - w0
+    finally:
+        hog.kill()
+        hog.wait()
+    # the hog is not ours here: at least a fifth of a core even on a loaded 2-core machine
+    assert bench_web.machine_state(a, b, dt, ours_cores=0.0)["other_cores"] >= 0.2
+    assert bench_web.machine_loop_ms(reps=2) > 0.0
