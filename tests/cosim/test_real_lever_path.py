@@ -24,7 +24,14 @@ from pathlib import Path
 import pytest
 
 from cosim.bus import BusConfig, open_bus
-from cosim.contracts.messages import Event, HapticScene, LeverIntent, PowertrainState
+from cosim.contracts.messages import (
+    Event,
+    HapticScene,
+    LeverIntent,
+    LeverState,
+    ObserverFrame,
+    PowertrainState,
+)
 from cosim.host.recording import read_recording
 from lever.mapping import PowerLeverMap
 from tests.conftest import free_port
@@ -64,6 +71,8 @@ class Flight:
         self.events: list[tuple[float, Event]] = []
         self.power: list[tuple[float, float]] = []
         """(t_s, powerd_W) of every PowertrainState the host published, as they came."""
+        self.frames: list[tuple[float, float | None]] = []
+        """(t_s, the lever state's position_m or None) of every host/observer frame."""
         self.device_lost_s: float | None = None
         self.interrupted = False
         self._stop = threading.Event()
@@ -109,8 +118,13 @@ class Flight:
                     self.power.append((m.t_s, m.powerd_W))
                     self._seen.notify_all()
 
+            def on_frame(m: ObserverFrame, _key: str) -> None:
+                with self._seen:
+                    self.frames.append((m.t_s, None if m.state is None else m.state.position_m))
+
             bus.on_message(bus.keys.events, Event, on_event)
             bus.on_message(bus.keys.powertrain, PowertrainState, on_power)
+            bus.on_message(bus.keys.observer, ObserverFrame, on_frame)
             pub = bus.publisher(bus.keys.intent, LeverIntent)
             scenes = bus.publisher(bus.keys.scene, HapticScene)
             while not self._stop.is_set() and self.host.poll() is None:
@@ -254,6 +268,12 @@ def test_a_position_beyond_the_stroke_is_rejected_and_the_demand_held(tmp_path):
     assert hold and all(w == pytest.approx(before[-1], abs=1.0) for w in hold)
     assert max(w for t, w in demands if t >= t_bad) <= before[-1] + 1.0
     assert PowerLeverMap().demand_W(0.2) > held_W + 40e3  # what flying it would have given
+    # an observer (the web view) is shown the device's newest state as it came, flown or not:
+    # the refused 0.2 m in the host's frames, and never in what the host flew (its recording)
+    shown = [x for t, x in f.frames if t >= t_bad]
+    assert shown and max(x for x in shown if x is not None) == pytest.approx(0.2)
+    flown = [m.position_m for _, _, m in read_recording(f.rec) if isinstance(m, LeverState)]
+    assert flown and max(flown) < 0.152
 
 
 def test_a_hung_device_with_the_protocols_lease_is_lost_within_a_second(tmp_path):
