@@ -316,11 +316,20 @@ def _cores(c0: dict[int, float], c1: dict[int, float], dt: float) -> float:
 
 
 def machine_ticks() -> list[int]:
-    """The machine's CPU time so far (/proc/stat, all CPUs, clock ticks): user, nice, system,
-    idle, iowait, irq, softirq, steal (a virtual machine's time its hypervisor gave to others)."""
+    """The machine's CPU time so far by /proc/stat (all CPUs, clock ticks): user, nice, system,
+    idle, iowait, irq, softirq, steal (the time its hypervisor gave to other machines). Only
+    the steal is read from it: the rest is sampled at the scheduler's tick, and on this
+    virtual machine it read 0.05 cores busy beside a x10 run that took 0.73-0.82 (its
+    processes' own counts, /proc/<pid>/stat), whose threads wake 1,000-3,000 times a second
+    between ticks (session 40)."""
     with open("/proc/stat") as f:
         fields = f.readline().split()
     return [int(x) for x in fields[1:9]]
+
+
+def all_cpu_s() -> dict[int, float]:
+    """CPU seconds of every process on the machine (`cpu_s` of init's and kthreadd's trees)."""
+    return cpu_s([1, 2])
 
 
 def machine_loop_ms(reps: int = 5) -> float:
@@ -338,20 +347,22 @@ def machine_loop_ms(reps: int = 5) -> float:
     return round(1e3 * best, 2)
 
 
-def machine_state(t0: list[int], t1: list[int], dt: float, ours_cores: float) -> dict[str, float]:
-    """What else the machine did over a window (`machine_ticks` at its ends, `dt` wall
-    seconds): the cores busy outside the measured processes (`ours_cores`: the bench's own
-    tree), and the share of the CPUs' time the hypervisor took (steal). An idle machine reads
-    ~0 of both; figures measured beside a busy neighbour or under steal are not the project's."""
-    d = [b - a for a, b in zip(t0, t1, strict=True)]
+def machine_state(
+    ticks: tuple[list[int], list[int]],
+    every: tuple[dict[int, float], dict[int, float]],
+    dt: float,
+    ours_cores: float,
+) -> dict[str, float]:
+    """What else the machine did over a window of `dt` wall seconds: the cores its other
+    processes took (`every`: `all_cpu_s` at the window's ends, less `ours_cores`, the bench's
+    own tree) and the share of the CPUs' time the hypervisor took (`ticks`: `machine_ticks` at
+    the ends). An idle machine reads ~0 of both; figures measured beside a busy neighbour or
+    under steal are not the project's."""
+    d = [b - a for a, b in zip(*ticks, strict=True)]
     total = sum(d)
-    if total <= 0 or dt <= 0:
-        return {"other_cores": 0.0, "steal_share": 0.0}
-    busy_s = (d[0] + d[1] + d[2] + d[5] + d[6]) / _TICKS
-    return {
-        "other_cores": round(max(busy_s / dt - ours_cores, 0.0), 2),
-        "steal_share": round(d[7] / total, 3),
-    }
+    steal = round(d[7] / total, 3) if total > 0 else 0.0
+    others = _cpu_delta_s(*every) / dt - ours_cores if dt > 0 else 0.0
+    return {"other_cores": round(max(others, 0.0), 2), "steal_share": steal}
 
 
 _READ = """() => { const e = document.getElementById('sim-time'); const v = window.fdView3d;
@@ -386,9 +397,9 @@ def _window(page: Any, cdp: Any, pids: dict[str, int], received: list[int], wind
     k0 = chromium_cpu_s(pids["browser"])
     w0 = main_thread_wait_s(pids["browser"])
     t0 = time.monotonic()
-    mt0 = machine_ticks()
+    mt0, e0 = machine_ticks(), all_cpu_s()
     page.wait_for_timeout(1e3 * window_s)
-    mt1 = machine_ticks()
+    mt1, e1 = machine_ticks(), all_cpu_s()
     loop_ms = machine_loop_ms()  # after the window (it takes a CPU from the page meanwhile)
     b1, c1 = received[0], {k: cpu_s([p]) for k, p in pids.items()}
     k1 = chromium_cpu_s(pids["browser"])
@@ -405,7 +416,7 @@ def _window(page: Any, cdp: Any, pids: dict[str, int], received: list[int], wind
     r["sim_s"] = (s1 - s0) if s0 is not None and s1 is not None else 0.0
     cpu = {k: _cores(c0[k], c1[k], dt) for k in pids}
     # the bench's tree holds chromium, the view and the run (its children)
-    r["machine"] = {**machine_state(mt0, mt1, dt, cpu["browser"]), "loop_ms": loop_ms}
+    r["machine"] = {**machine_state((mt0, mt1), (e0, e1), dt, cpu["browser"]), "loop_ms": loop_ms}
     return r, (b1 - b0) / dt, cpu, (m0, m1, r["dt"])
 
 

@@ -36,7 +36,7 @@ def test_a_lockstep_exchange_below_the_bare_round_trip_is_flagged():
 
 @pytest.mark.process  # the neighbour
 def test_the_web_bench_reports_what_else_the_machine_did():
-    """`machine_state` against hand-made /proc/stat counts, then against a real neighbour: a
+    """`machine_state` against hand-made counts (ticks and processes), then against a real neighbour: a
     child process that burns a CPU for a second must show as other cores (the evidence that a
     paint rate was, or was not, measured on an idle machine)."""
     import subprocess
@@ -46,25 +46,25 @@ def test_the_web_bench_reports_what_else_the_machine_did():
     from cosim.bench import web as bench_web
 
     hz = bench_web._TICKS
-    # 2 s of 2 CPUs: 1 s user, 0.5 s system, 0.1 s steal (of 4 s), the rest idle
-    t0 = [0] * 8
-    t1 = [hz, 0, hz // 2, 2 * hz + hz * 4 // 10, 0, 0, 0, hz // 10]
-    got = bench_web.machine_state(t0, t1, 2.0, ours_cores=0.25)
-    assert got["other_cores"] == round(1.5 / 2.0 - 0.25, 2)
-    assert got["steal_share"] == round((hz // 10) / sum(t1), 3)
-    assert bench_web.machine_state(t0, t1, 2.0, ours_cores=5.0)["other_cores"] == 0.0
+    # 2 s of 2 CPUs by the tick: 0.1 s steal of 4 s; by the processes: ours 0.5 s, one other 1 s
+    ticks = ([0] * 8, [hz, 0, hz // 2, 2 * hz + hz * 4 // 10, 0, 0, 0, hz // 10])
+    every = ({10: 0.0, 11: 5.0, 12: 1.0}, {10: 0.5, 11: 6.0, 13: 9.0})  # 12 ended, 13 began
+    got = bench_web.machine_state(ticks, every, 2.0, ours_cores=0.25)
+    assert got["other_cores"] == round((0.5 + 1.0) / 2.0 - 0.25, 2)
+    assert got["steal_share"] == round((hz // 10) / sum(ticks[1]), 3)
+    assert bench_web.machine_state(ticks, every, 2.0, ours_cores=5.0)["other_cores"] == 0.0
 
     hog = subprocess.Popen(
         [sys.executable, "-c", "import time\nt=time.time()+3\nwhile time.time()<t: pass"]
     )
     try:
         time.sleep(0.5)
-        a, w0 = bench_web.machine_ticks(), time.monotonic()
+        a, e0, w0 = bench_web.machine_ticks(), bench_web.all_cpu_s(), time.monotonic()
         time.sleep(1.0)
-        b, dt = bench_web.machine_ticks(), time.monotonic() - w0
+        b, e1, dt = bench_web.machine_ticks(), bench_web.all_cpu_s(), time.monotonic() - w0
     finally:
         hog.kill()
         hog.wait()
     # the hog is not ours here: at least a fifth of a core even on a loaded 2-core machine
-    assert bench_web.machine_state(a, b, dt, ours_cores=0.0)["other_cores"] >= 0.2
+    assert bench_web.machine_state((a, b), (e0, e1), dt, ours_cores=0.0)["other_cores"] >= 0.2
     assert bench_web.machine_loop_ms(reps=2) > 0.0
