@@ -19,6 +19,7 @@ COMMANDS = [
     "run",
     "lever",
     "web",
+    "foxglove",
     "replay",
     "export",
     "paper",

@@ -51,8 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="real-time speed factor (realtime mode): 10 = ten times faster than real time",
     )
     _add_lever_options(p)
-    p.add_argument("--no-web", action="store_true", help="do not start the browser view")
-    p.add_argument("--web-port", type=int, default=8080, help="port of the browser view")
+    _add_view_options(p)
     p.add_argument(
         "--linger",
         type=float,
@@ -96,6 +95,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         "options above still apply; the environment variable COSIM_ZENOH_CONFIG does the same",
     )
     p.set_defaults(func=run)
+
+
+def _add_view_options(p: argparse.ArgumentParser) -> None:
+    """The browser view and the Foxglove stream."""
+    p.add_argument("--no-web", action="store_true", help="do not start the browser view")
+    p.add_argument("--web-port", type=int, default=8080, help="port of the browser view")
+    p.add_argument(
+        "--foxglove",
+        type=int,
+        default=None,
+        metavar="PORT",
+        help="also stream the run live to Foxglove on ws://127.0.0.1:PORT (`cosim foxglove`; "
+        "a bus mode: realtime or lockstep)",
+    )
 
 
 def _add_lever_options(p: argparse.ArgumentParser) -> None:
@@ -159,9 +172,38 @@ def _check_numbers(args: argparse.Namespace) -> None:
         raise UserError(f"--web-port {args.web_port}: must be a port number, 1-65535")
     if args.scenario_dir is not None and not Path(args.scenario_dir).is_dir():
         raise UserError(f"--scenario-dir {args.scenario_dir}: not a directory")
+    if args.foxglove is not None:
+        from cosim.commands.foxglove import check_port
+
+        if args.mode == "in-process":
+            raise UserError("--foxglove: the in-process mode has no bus to stream from")
+        check_port("127.0.0.1", args.foxglove)
 
 
 def run(args: argparse.Namespace) -> int:
+    from cosim.host import processes
+
+    fox: list[Any] = []  # `cosim foxglove` beside the run (--foxglove), once it is on the bus
+    try:
+        return _run(args, fox)
+    finally:
+        processes.stop_all(fox)
+
+
+def _foxglove(args: argparse.Namespace, fox: list[Any], info: dict) -> None:
+    """Start `cosim foxglove` on the run's bus (`started`'s info), once."""
+    from cosim.host import processes
+
+    endpoint = info.get("bus_endpoint")
+    if args.foxglove is None or fox or not endpoint:
+        return
+    cmd = ["foxglove", "--connect", endpoint, "--run", args.run, "--port", str(args.foxglove)]
+    fox.append(processes.spawn(cmd, "the Foxglove server"))
+    if not args.json:
+        print(f"cosim: Foxglove at ws://127.0.0.1:{args.foxglove}", file=sys.stderr)
+
+
+def _run(args: argparse.Namespace, fox: list[Any]) -> int:
     from cosim.host import processes
     from cosim.host.mission import MissionInterrupted, run_mission
     from cosim.host.scenario import load_scenario
@@ -179,6 +221,7 @@ def run(args: argparse.Namespace) -> int:
     web = not args.no_web and args.mode != "in-process"
 
     def started(info: dict) -> None:
+        _foxglove(args, fox, info)
         if args.json:
             return
         url = info.get("web_url")
