@@ -17,6 +17,7 @@ plots afresh instead of drawing the new run's time, which starts again at 0, ove
 
 from __future__ import annotations
 
+import logging
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -47,17 +48,49 @@ PARTS: tuple[tuple[str, str, type], ...] = (
 READ_S = 0.02
 """How often the bridge reads the bus (a pass takes what came since the last one)."""
 
+MAX_NS = 2**63
+"""Log times Foxglove takes: ns from 0 to this (a u64; a message's time outside, negative or
+from after the year 2262, is a valid message that cannot be logged: counted, skipped)."""
+
+log = logging.getLogger(__name__)
+
+
+def _ns(t_s: float) -> int | None:
+    """A simulated time as a log time (ns, truncated as a recording's), or None."""
+    t_ns = t_s * 1e9
+    return int(t_ns) if 0.0 <= t_ns < MAX_NS else None
+
 
 class FoxgloveBridge:
     """The host's frames and events of run `cfg.run` on a Foxglove WebSocket server at
     `host:port`. `start()` begins reading; `close()` stops the server and the bus session.
-    `logged` counts the messages put on each topic."""
+    `logged` counts the messages put on each topic, `skipped` those whose time cannot be a log
+    time, `errors` those that failed to go out (each reason logged once a key)."""
 
     def __init__(self, cfg: BusConfig, host: str = "127.0.0.1", port: int = 8765) -> None:
         self.bus: Bus = open_bus(cfg)
         self.keys = self.bus.keys
+        self.url = f"ws://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{port}"
         self._ctx = foxglove.Context()
+        self._channels: dict[str, foxglove.Channel] = {}
+        self._last: dict[str, tuple[int, float]] = {}
+        self.logged: dict[str, int] = {}
+        self.skipped: dict[str, int] = {}
+        self.errors: dict[str, int] = {}
+        self.run_number: int | None = None
+        self.sessions = 0
+        """Sessions cleared for a new run."""
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="foxglove", daemon=True)
         try:
+            # every topic advertised from the start (a client subscribes to what it was
+            # shown), and the readers declared before the server listens: who connects once it
+            # does misses nothing the host put after that
+            for _, name, kind in PARTS:
+                self._channel(getattr(self.keys, name), kind)
+            self._channel(self.keys.events, Event)
+            self._frames = self.bus.poller(self.keys.observer, ObserverFrame, 4096)
+            self._events = self.bus.poller(self.keys.events, Event, 4096)
             self.server = foxglove.start_server(
                 name=f"flightdeck-cosim: run {cfg.run}",
                 host=host,
@@ -68,24 +101,6 @@ class FoxgloveBridge:
         except BaseException:
             self.bus.close()
             raise
-        self._channels: dict[str, foxglove.Channel] = {}
-        # every topic advertised from the start: a client subscribes to what it was shown
-        for _, name, kind in PARTS:
-            self._channel(getattr(self.keys, name), kind)
-        self._channel(self.keys.events, Event)
-        self._last: dict[str, tuple[int, float]] = {}
-        self.logged: dict[str, int] = {}
-        self.run_number: int | None = None
-        self.sessions = 0
-        """Sessions cleared for a new run."""
-        self._frames = self.bus.poller(self.keys.observer, ObserverFrame, 4096)
-        self._events = self.bus.poller(self.keys.events, Event, 4096)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name="foxglove", daemon=True)
-
-    @property
-    def url(self) -> str:
-        return f"ws://127.0.0.1:{self.server.port}"
 
     def start(self) -> FoxgloveBridge:
         self._thread.start()
@@ -104,16 +119,26 @@ class FoxgloveBridge:
         return ch
 
     def _log(self, key: str, msg: msgspec.Struct, t_s: float) -> None:
-        self._channel(key, type(msg)).log(msgspec.json.encode(msg), log_time=int(t_s * 1e9))
+        t_ns = _ns(t_s)
+        if t_ns is None:
+            self.skipped[key] = self.skipped.get(key, 0) + 1
+            return
+        self._channels[key].log(msgspec.json.encode(msg), log_time=t_ns)
         self.logged[key] = self.logged.get(key, 0) + 1
 
+    def _new_run(self, run: int) -> None:
+        """A run's start: a new session (Foxglove starts afresh: the run's time starts again)."""
+        if self.run_number is not None and run != self.run_number:
+            self.server.clear_session()
+            self.sessions += 1
+            self._last.clear()
+        self.run_number = run
+
     def on_frame(self, frame: ObserverFrame) -> None:
+        if self.run_number is not None and frame.run < self.run_number:
+            return  # an older run's frame, read after the new run's start
         if frame.run != self.run_number:
-            if self.run_number is not None:  # a new run: its time starts again
-                self.server.clear_session()
-                self.sessions += 1
-                self._last.clear()
-            self.run_number = frame.run
+            self._new_run(frame.run)
         for field, name, _ in PARTS:
             part = getattr(frame, field)
             if part is None:
@@ -124,16 +149,34 @@ class FoxgloveBridge:
                 continue  # a part the frames repeat
             self._last[key] = stamp
             self._log(key, part, frame.t_s)
-        self.server.broadcast_time(int(frame.t_s * 1e9))
+        t_ns = _ns(frame.t_s)
+        if t_ns is not None:
+            self.server.broadcast_time(t_ns)
 
     def on_event(self, ev: Event) -> None:
+        if ev.kind == "start" and ev.value >= 1 and ev.value == int(ev.value):
+            self._new_run(int(ev.value))  # its value is the run's number: before its frames
         self._log(self.keys.events, ev, ev.t_s)
+
+    def _safe(self, handle: Callable[[Any], None], key: str) -> Callable[[Any], None]:
+        """`handle`, with what it raises counted and logged (once a key), not raised: one bad
+        message stops neither the pass nor the stream."""
+
+        def safe(msg: Any) -> None:
+            try:
+                handle(msg)
+            except Exception as exc:
+                n = self.errors[key] = self.errors.get(key, 0) + 1
+                if n == 1:
+                    log.warning("a message on %s not sent to Foxglove: %s", key, exc)
+
+        return safe
 
     def read(self) -> None:
         """One pass: the events and frames that came since the last (invalid ones are counted
         by the bus and skipped)."""
-        self._events.drain(self.on_event, 4096)
-        self._frames.drain(self.on_frame, 4096)
+        self._events.drain(self._safe(self.on_event, self.keys.events), 4096)
+        self._frames.drain(self._safe(self.on_frame, self.keys.observer), 4096)
 
     def _loop(self) -> None:
         while not self._stop.wait(READ_S):
@@ -143,24 +186,16 @@ class FoxgloveBridge:
         self._stop.set()
         if self._thread.is_alive():
             self._thread.join(5.0)
-        self.server.stop()
-        self.bus.close()
+        try:
+            self.server.stop()
+        finally:
+            self.bus.close()
 
     def stats(self) -> dict[str, Any]:
-        return {"url": self.url, "logged": dict(self.logged), "sessions": self.sessions}
-
-
-def serve(
-    cfg: BusConfig, host: str, port: int, wait: Callable[[], None], say: Callable[[str], None]
-) -> dict[str, Any]:
-    """Serve run `cfg.run` on Foxglove until `wait()` returns; its stats."""
-    bridge = FoxgloveBridge(cfg, host, port).start()
-    try:
-        say(
-            f"cosim foxglove: run {cfg.run!r} on {bridge.url} (Foxglove: Open connection > "
-            "Foxglove WebSocket; layout docs/foxglove-layout.json)"
-        )
-        wait()
-    finally:
-        bridge.close()
-    return bridge.stats()
+        return {
+            "url": self.url,
+            "logged": dict(self.logged),
+            "skipped": dict(self.skipped),
+            "errors": dict(self.errors),
+            "sessions": self.sessions,
+        }

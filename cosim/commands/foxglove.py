@@ -46,10 +46,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def check_port(host: str, port: int) -> None:
-    """The port must be free now: the server would fail later with less to say."""
+    """The port must be free now (as a listening server binds it: a connection of an earlier
+    server in TIME_WAIT does not make it busy, a listener does)."""
     if not 0 < port < 65536:
         raise UserError(f"--port {port}: must be in 1..65535")
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind((host, port))
         except OSError as exc:
@@ -61,23 +63,28 @@ def check_port(host: str, port: int) -> None:
 def run(args: argparse.Namespace) -> int:
     from cosim.bus import config_from_namespace
     from cosim.commands.web import wait
-    from web.foxglove_live import serve
+    from web.foxglove_live import FoxgloveBridge
 
     check_port(args.host, args.port)
     if args.duration is not None and not args.duration > 0:
         raise UserError(f"--duration {args.duration:g}: must be > 0")
     cfg = config_from_namespace(args)
     try:
-        stats = serve(
-            cfg,
-            args.host,
-            args.port,
-            lambda: wait(args.duration),
-            lambda line: print(line, file=sys.stderr, flush=True),
-        )
-    except RuntimeError as exc:  # the SDK's server could not start
+        bridge = FoxgloveBridge(cfg, args.host, args.port)
+    except RuntimeError as exc:  # the SDK's server could not start (its FoxgloveError)
         raise UserError(f"cannot serve Foxglove on {args.host}:{args.port}: {exc}") from None
+    bridge.start()
+    try:
+        print(
+            f"cosim foxglove: run {cfg.run!r} on {bridge.url} (Foxglove: Open connection > "
+            "Foxglove WebSocket; layout docs/foxglove-layout.json)",
+            file=sys.stderr,
+            flush=True,
+        )
+        wait(args.duration)
+    finally:
+        bridge.close()
     print("cosim foxglove: stopped", file=sys.stderr)
     if args.json:
-        print(json.dumps(stats), flush=True)
+        print(json.dumps(bridge.stats()), flush=True)
     return 0

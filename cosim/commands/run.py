@@ -177,33 +177,12 @@ def _check_numbers(args: argparse.Namespace) -> None:
 
         if args.mode == "in-process":
             raise UserError("--foxglove: the in-process mode has no bus to stream from")
+        if not args.no_web and args.foxglove == args.web_port:
+            raise UserError(f"--foxglove {args.foxglove}: the web view's port (--web-port)")
         check_port("127.0.0.1", args.foxglove)
 
 
 def run(args: argparse.Namespace) -> int:
-    from cosim.host import processes
-
-    fox: list[Any] = []  # `cosim foxglove` beside the run (--foxglove), once it is on the bus
-    try:
-        return _run(args, fox)
-    finally:
-        processes.stop_all(fox)
-
-
-def _foxglove(args: argparse.Namespace, fox: list[Any], info: dict) -> None:
-    """Start `cosim foxglove` on the run's bus (`started`'s info), once."""
-    from cosim.host import processes
-
-    endpoint = info.get("bus_endpoint")
-    if args.foxglove is None or fox or not endpoint:
-        return
-    cmd = ["foxglove", "--connect", endpoint, "--run", args.run, "--port", str(args.foxglove)]
-    fox.append(processes.spawn(cmd, "the Foxglove server"))
-    if not args.json:
-        print(f"cosim: Foxglove at ws://127.0.0.1:{args.foxglove}", file=sys.stderr)
-
-
-def _run(args: argparse.Namespace, fox: list[Any]) -> int:
     from cosim.host import processes
     from cosim.host.mission import MissionInterrupted, run_mission
     from cosim.host.scenario import load_scenario
@@ -221,7 +200,6 @@ def _run(args: argparse.Namespace, fox: list[Any]) -> int:
     web = not args.no_web and args.mode != "in-process"
 
     def started(info: dict) -> None:
-        _foxglove(args, fox, info)
         if args.json:
             return
         url = info.get("web_url")
@@ -233,6 +211,8 @@ def _run(args: argparse.Namespace, fox: list[Any]) -> int:
         )
         if url:
             print(f"cosim: web view at {url}", file=sys.stderr)
+        if info.get("foxglove_url"):
+            print(f"cosim: Foxglove at {info['foxglove_url']}", file=sys.stderr)
         if scenario.pilot == "external":
             print(
                 f"cosim: waiting for the lever device on {info.get('bus_endpoint')} "
@@ -264,6 +244,7 @@ def _run(args: argparse.Namespace, fox: list[Any]) -> int:
             connect=tuple(args.connect or ()),
             lease_ms=args.lease,
             zenoh_config=args.config,
+            foxglove_port=args.foxglove,
             keep_web=web,
             web_lever=args.web_lever,
             scenario_dir=args.scenario_dir,

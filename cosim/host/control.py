@@ -4,7 +4,9 @@ drives (Commands on cmd/*, its virtual lever's intents on lever/intent)."""
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import socket
 import subprocess
 import threading
 import time
@@ -102,6 +104,37 @@ def lever_command(
     return cmd
 
 
+def _start_foxglove(
+    opts: BusOptions, endpoint: str, run_id: str, procs: list, quiet: bool
+) -> subprocess.Popen | None:
+    """`cosim foxglove` on the run's bus, among the run's children (`cosim run --foxglove`)."""
+    port = opts.foxglove_port
+    if port is None:
+        return None
+    if not processes.port_free(port):
+        raise UserError(f"port {port} is in use (the bus, a web view?): give another --foxglove")
+    cmd = ["foxglove", "--connect", endpoint, "--run", run_id, "--port", str(port)]
+    procs.append(processes.spawn(cmd + child_bus_args(opts), "the Foxglove server", quiet))
+    return procs[-1]
+
+
+def wait_for_foxglove(proc: subprocess.Popen, port: int) -> str:
+    """Until `cosim foxglove` listens (its bus readers are declared by then); its URL. A
+    UserError, with its last line, if it exits first."""
+    deadline = time.monotonic() + LEVER_UP_S
+    while True:
+        with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), 0.5):
+            return f"ws://127.0.0.1:{port}"
+        if proc.poll() is not None:
+            why = processes.last_error_line(proc) or f"exit code {proc.returncode}"
+            raise UserError(f"the Foxglove server (cosim foxglove) did not start: {why}")
+        if time.monotonic() > deadline:
+            raise UserError(
+                f"the Foxglove server did not listen on port {port} in {LEVER_UP_S:g} s"
+            )
+        time.sleep(0.05)  # polling interval: until it listens
+
+
 def wait_for_lever(
     link: LockstepLink | RealtimeLink, proc: subprocess.Popen, endpoint: str
 ) -> None:
@@ -169,7 +202,10 @@ def start(
             procs.append(processes.spawn(web_cmd, "the web view (cosim web)", quiet))
             info["web_url"] = f"http://127.0.0.1:{web_port}"
             info["web_pid"] = procs[-1].pid
+        fox = _start_foxglove(opts, endpoint, run_id, procs, quiet)
         wait_for_lever(link, lever_proc, endpoint)
+        if fox is not None:
+            info["foxglove_url"] = wait_for_foxglove(fox, opts.foxglove_port or 0)
         if isinstance(link, RealtimeLink) and not external:
             # the run's clock starts once the lever's state would be flown (a real device
             # connects when its user starts it: until then its run flies the fail-safe)

@@ -46,7 +46,7 @@ from cosim.host import processes
 from cosim.host.failsafe import Failsafe
 from cosim.host.lever_link import InProcessLink, LeverLink, lever_spec, make_controller
 from cosim.host.pilots import Pilot, ScriptedPilot
-from cosim.host.recording import Recorder
+from cosim.host.recording import Recorder, scene_content
 from cosim.host.result import MissionInterrupted, MissionResult
 from cosim.host.run_commands import apply_command
 from cosim.host.scenario import (
@@ -79,12 +79,6 @@ Observer = Callable[
 ]
 
 
-def scene_content(scene: HapticScene) -> tuple:
-    """What a scene renders and says, without its seq and time: the lever in real time stamps
-    every scene it sends anew, so the recording compares this (in every mode)."""
-    return (scene.friction, scene.bumps, scene.graininess, scene.return_force, scene.cues)
-
-
 def _check_mode(mode: str, speed: float) -> None:
     if mode not in MODES:
         raise UserError(f"unknown mode {mode!r}: one of {', '.join(MODES)}")
@@ -114,6 +108,7 @@ def run_mission(
     connect: tuple[str, ...] = (),
     lease_ms: int | None = None,
     zenoh_config: str | None = None,
+    foxglove_port: int | None = None,
     keep_web: bool = False,
     web_lever: bool = False,
     scenario_dir: str | os.PathLike[str] | None = None,
@@ -130,11 +125,11 @@ def run_mission(
     up; `on_event(ev)` every event as it happens. `listen` is the host's Zenoh endpoint in the
     bus modes (default: tcp/127.0.0.1:7447 in real time when free, else any free loopback
     port); `connect`, `lease_ms` (also the lever controller's) and `zenoh_config` (a JSON5
-    file as the base, also the children's) complete its cosim.bus.BusConfig. `keep_web`: the
-    view is left running at a normal end (`MissionResult.web`, `cosim run --linger`).
-    `web_lever`: the web's virtual lever may take the lever (always when the pilot is "web");
-    `scenario_dir`: where cmd/scenario may name files; `shutdown`: cosim.host.shutdown.
-    """
+    file as the base, also the children's) complete its cosim.bus.BusConfig. `foxglove_port`:
+    `cosim foxglove` among the children. `keep_web`: the view is left running at a normal end
+    (`MissionResult.web`, `cosim run --linger`). `web_lever`: the web's virtual lever may take
+    the lever (always when the pilot is "web"); `scenario_dir`: where cmd/scenario may name
+    files; `shutdown`: cosim.host.shutdown."""
     _check_mode(mode, speed)
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
@@ -150,7 +145,7 @@ def run_mission(
     interrupted, web_proc = False, None
     try:
         if link is None:
-            opts = processes.BusOptions(listen, tuple(connect), lease_ms, zenoh_config)
+            opts = processes.BusOptions(listen, (*connect,), lease_ms, zenoh_config, foxglove_port)
             link = host.open_link(web_port or 8080 if web else None, opts, procs, quiet)
         host.link = link
         if record is not None:

@@ -24,6 +24,8 @@ class BusOptions:
     connect: tuple[str, ...] = ()
     lease_ms: int | None = None
     config_file: str | None = None
+    foxglove_port: int | None = None
+    """`cosim foxglove` beside the run on this port (`cosim run --foxglove`), or none."""
 
 
 def spawn(

@@ -38,6 +38,13 @@ from cosim.host.mcap_scan import McapScan
 from cosim.host.recording_writer import FRAME
 
 
+def scene_content(scene: Any) -> tuple:
+    """What a scene (a HapticScene) renders and says, without its seq and time: the lever in
+    real time stamps every scene it sends anew, so the recording compares this (in every
+    mode: cosim.host.mission)."""
+    return (scene.friction, scene.bumps, scene.graininess, scene.return_force, scene.cues)
+
+
 class Recorder:
     """Writes (key, t_s, msg) to an MCAP file; one channel per key, one schema per type.
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import signal
 import struct
 import subprocess
 import sys
@@ -17,60 +18,90 @@ import pytest
 import websockets
 
 from cosim.bus import BusConfig, open_bus
+from cosim.contracts.keys import keys
 from cosim.contracts.messages import Event, LeverState, ObserverFrame, PowertrainState
 from tests.conftest import free_port
 from tests.web.test_view import ac, lv, pt
 from web import foxglove as layout
 from web.foxglove_live import FoxgloveBridge
 
-pytestmark = [pytest.mark.bus, pytest.mark.parallel]  # counts only: no timing is judged
+pytestmark = pytest.mark.bus
 
 SUBPROTOCOL = "foxglove.sdk.v1"
+TOPICS = 6
+"""The topics a bridge advertises: five parts of the frames and the events."""
 
 
 class Client:
-    """A Foxglove WebSocket client: the server's info, its channels (advertised), and every
-    message of the channels it subscribed to, as (topic, log time ns, payload bytes)."""
+    """A Foxglove WebSocket client: the server's infos, its channels (advertised), and every
+    message of the channels it subscribed to, as (topic, log time ns, payload bytes); `seq`
+    has both in the order they came ("info", session id) / ("msg", topic, log time ns)."""
 
     def __init__(self, url: str) -> None:
         self.url = url
         self.infos: list[dict] = []
         self.channels: dict[int, dict] = {}
         self.messages: list[tuple[str, int, bytes]] = []
+        self.seq: list[tuple] = []
         self._subs: dict[int, int] = {}
 
-    async def _recv(self, ws, until_s: float) -> None:
-        while time.monotonic() < until_s:
+    async def _recv(self, ws, until, guard_s: float = 30.0) -> None:
+        """Receive until `until()` holds, or `guard_s` has passed (a hang guard, not a timing:
+        the caller checks what came)."""
+        deadline = time.monotonic() + guard_s
+        while not until() and time.monotonic() < deadline:
             try:
-                m = await asyncio.wait_for(ws.recv(), max(until_s - time.monotonic(), 0.01))
+                m = await asyncio.wait_for(ws.recv(), 0.2)
             except TimeoutError:
+                continue
+            except websockets.ConnectionClosed:  # the server stopped (its run ended)
                 return
             if isinstance(m, str):
                 d = json.loads(m)
                 if d["op"] == "serverInfo":
                     self.infos.append(d)
+                    self.seq.append(("info", d["sessionId"]))
                 elif d["op"] == "advertise":
                     self.channels.update({c["id"]: c for c in d["channels"]})
             elif m[0] == 1:  # message data: subscription id, log time, payload
                 sub, t_ns = struct.unpack_from("<IQ", m, 1)
-                self.messages.append((self.channels[self._subs[sub]]["topic"], t_ns, m[13:]))
+                topic = self.channels[self._subs[sub]]["topic"]
+                self.messages.append((topic, t_ns, m[13:]))
+                self.seq.append(("msg", topic, t_ns))
 
-    async def session(self, then, wait_s: float = 3.0) -> None:
-        """Connect, take the advertisements, subscribe to every channel, run `then()` (puts on
-        the bus), and receive for `wait_s`."""
+    async def session(self, probe, *steps) -> None:
+        """Connect, take the advertisements, subscribe to every channel; `probe(i)` (a frame put
+        on the bus) until a message comes (the subscription holds). A last probe, `probe(-1)`,
+        gives the (topic, log time) of the last message it makes: once that has come, all the
+        probes' messages have (one server queue, in order), and the record starts afresh. Then
+        each step `(then, until)`: `then()` (the puts), and receive until `until(self)`."""
         async with websockets.connect(self.url, subprotocols=[SUBPROTOCOL]) as ws:
-            await self._recv(ws, time.monotonic() + 1.0)
+            await self._recv(ws, lambda: len(self.channels) >= TOPICS)
             self._subs = {i: cid for i, cid in enumerate(self.channels)}
             subs = [{"id": i, "channelId": cid} for i, cid in self._subs.items()]
             await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
-            await asyncio.sleep(0.3)  # the subscription taken before the puts
-            then()
-            await self._recv(ws, time.monotonic() + wait_s)
+            for i in range(600):
+                if probe(i) is None:
+                    break  # nothing to probe with: the messages are the test's
+                await self._recv(ws, lambda: bool(self.messages), 0.5)
+                if self.messages:
+                    fence = probe(-1)
+                    came = lambda f=fence: any(m[:2] == f for m in self.messages)  # noqa: E731
+                    await self._recv(ws, came)
+                    assert came(), "the fence never came"
+                    self.messages, self.seq = [], []
+                    break
+            else:
+                raise AssertionError("no message came for the subscription")
+            for then, until in steps:
+                then()
+                await self._recv(ws, lambda u=until: u(self))
 
     def of(self, topic: str) -> list[tuple[int, bytes]]:
         return [(t, p) for k, t, p in self.messages if k == topic]
 
 
+@pytest.mark.parallel  # counts only: no timing is judged
 def test_a_runs_frames_and_events_reach_a_foxglove_client_once_each_part():
     ep = f"tcp/127.0.0.1:{free_port()}"
     host = open_bus(BusConfig(run="fx1", listen=(ep,)))
@@ -82,20 +113,44 @@ def test_a_runs_frames_and_events_reach_a_foxglove_client_once_each_part():
         assert frames.wait_matching(30.0) and events.wait_matching(30.0)
         p2 = pt(2.0, soc=0.7)
 
-        def flight() -> None:
+        def frame(t, run=1, **parts):
+            frames.put(ObserverFrame(t_s=t, run=run, aircraft=ac(t, 0.0), powertrain=pt(t),
+                                     **parts))  # fmt: skip
+
+        def probe(i):  # run 1 at 1.0 + i ms (the fence at 1.9 s): every part new each time
+            t = 1.9 if i < 0 else 1.0 + i * 1e-3
+            frame(t)
+            return (k.powertrain, int(t * 1e9))  # its last part's message
+
+        def run1() -> None:
             frames.put(ObserverFrame(t_s=2.0, run=1, aircraft=ac(2.0, 0.0), powertrain=p2,
                                      state=lv(2.0, 0.06, seq=1)))  # fmt: skip
             # the next frame repeats every part (none is new): nothing goes out for it
             frames.put(ObserverFrame(t_s=2.1, run=1, aircraft=ac(2.0, 0.0), powertrain=p2,
                                      state=lv(2.0, 0.06, seq=1)))  # fmt: skip
             events.put(Event(t_s=2.05, kind="phase", detail="cruise"))
-            # a reset: the next run's time starts again
-            frames.put(
-                ObserverFrame(t_s=0.5, run=2, aircraft=ac(0.5, 0.0), powertrain=pt(0.5, soc=0.9))
-            )
+            events.put(Event(t_s=-1.0, kind="phase", detail="before time"))  # no log time
+
+        def reset() -> None:  # run 2 starts: its start event first, its time again from 0
+            events.put(Event(t_s=0.0, kind="start", detail="default", value=2.0))
+
+        def run2() -> None:
+            frame(2.2, run=1)  # the old run's frame, read after the new run's start: dropped
+            frame(-0.5, run=2)  # valid, but no log time: skipped, the stream goes on
+            frames.put(ObserverFrame(t_s=0.6, run=2, aircraft=ac(0.6, 0.0),
+                                     powertrain=pt(0.6, soc=0.9)))  # fmt: skip
+
+        def came(topic, t_ns):
+            return lambda c: any(t == t_ns for t, _ in c.of(topic))
 
         client = Client(bridge.url)
-        asyncio.run(client.session(flight))
+        asyncio.run(client.session(
+            probe,
+            (run1, lambda c: came(k.powertrain, 2_000_000_000)(c)
+                             and came(k.events, 2_049_999_999)(c)),
+            (reset, came(k.events, 0)),
+            (run2, came(k.powertrain, 600_000_000)),
+        ))  # fmt: skip
     finally:
         bridge.close()
         host.close()
@@ -110,15 +165,18 @@ def test_a_runs_frames_and_events_reach_a_foxglove_client_once_each_part():
         for key, _, _ in series:
             assert f"flightdeck/fx1/{key}" in topics, key
     power = client.of(k.powertrain)
-    assert [t for t, _ in power] == [2_000_000_000, 500_000_000]
+    assert [t for t, _ in power] == [2_000_000_000, 600_000_000], client.seq
     assert msgspec.json.decode(power[0][1], type=PowertrainState) == p2
     state = client.of(k.state)
     assert len(state) == 1 and msgspec.json.decode(state[0][1], type=LeverState).position_m == 0.06
-    (ev,) = client.of(k.events)
-    assert ev[0] == int(2.05 * 1e9) and json.loads(ev[1])["detail"] == "cruise"
-    # the new run cleared the session (a new server info, a new session id) before its frame
-    assert len(client.infos) == 2 and client.infos[0]["sessionId"] != client.infos[1]["sessionId"]
-    assert bridge.sessions == 1 and bridge.logged[k.powertrain] == 2
+    # 2.05 s truncated to ns, as a recording's log times are
+    assert [t for t, _ in client.of(k.events)] == [2_049_999_999, 0]
+    # the new run cleared the session: a new server info, of a new session id (the SDK sends it
+    # on its control queue, the messages on another: it may come after the start event's)
+    assert len(client.infos) == 2 and ("msg", k.events, 0) in client.seq
+    assert client.infos[0]["sessionId"] != client.infos[1]["sessionId"]
+    assert bridge.sessions == 1 and not bridge.errors
+    assert bridge.skipped == {k.events: 1, k.aircraft: 1, k.powertrain: 1}
 
 
 @pytest.mark.process
@@ -127,7 +185,7 @@ def test_cosim_foxglove_serves_a_run_and_refuses_a_taken_port():
     host = open_bus(BusConfig(run="fx2", listen=(ep,)))
     port = free_port()
     cmd = [sys.executable, "-m", "cosim", "foxglove", "--run", "fx2", "--connect", ep,
-           "--port", str(port), "--duration", "8", "--json"]  # fmt: skip
+           "--port", str(port), "--json"]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         frames = host.publisher(host.keys.observer, ObserverFrame, reliable=True)
@@ -136,13 +194,15 @@ def test_cosim_foxglove_serves_a_run_and_refuses_a_taken_port():
         assert taken.returncode == 2 and "Traceback" not in taken.stderr
         assert f"cannot serve Foxglove on 127.0.0.1:{port}" in taken.stderr
         client = Client(f"ws://127.0.0.1:{port}")
-        asyncio.run(
-            client.session(
-                lambda: frames.put(
-                    ObserverFrame(t_s=1.0, run=1, aircraft=ac(1.0, 0.0), powertrain=pt(1.0))
-                )
-            )
-        )
+        power = host.keys.powertrain
+
+        def probe(i):  # at 1 + i s (the fence at 1000 s)
+            t = 1000.0 if i < 0 else 1.0 + i
+            frames.put(ObserverFrame(t_s=t, run=1, aircraft=ac(t, 0.0), powertrain=pt(t)))
+            return (power, int(t * 1e9))
+
+        asyncio.run(client.session(probe, (lambda: probe(100), lambda c: bool(c.of(power)))))
+        proc.send_signal(signal.SIGINT)  # as Ctrl-C ends it
         out, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
@@ -151,30 +211,34 @@ def test_cosim_foxglove_serves_a_run_and_refuses_a_taken_port():
         host.close()
     assert proc.returncode == 0, err
     assert "Traceback" not in err and f"on ws://127.0.0.1:{port}" in err
-    assert [t for t, _ in client.of(host.keys.powertrain)] == [1_000_000_000]
-    assert json.loads(out.strip().splitlines()[-1])["logged"][host.keys.powertrain] == 1
+    assert [t for t, _ in client.of(host.keys.powertrain)] == [101_000_000_000]
+    logged = json.loads(out.strip().splitlines()[-1])["logged"][host.keys.powertrain]
+    assert logged >= 2  # the probe's and the one after it
 
 
 @pytest.mark.process
 def test_cosim_run_foxglove_streams_the_run_and_stops_with_it():
     """`cosim run --foxglove PORT`: a real-time run (x2) with its lever controller, streamed by
-    the `cosim foxglove` it starts; every part of the frames comes at the frames' rate, and the
-    server ends with the run. The in-process mode, which has no bus, is refused."""
-    refused = subprocess.run(
-        [sys.executable, "-m", "cosim", "run", "--mode", "in-process", "--foxglove", "8765"],
-        capture_output=True, text=True, timeout=60,
-    )  # fmt: skip
-    assert refused.returncode == 2 and "in-process mode has no bus" in refused.stderr
+    the `cosim foxglove` it starts (the run flies once it listens); every part of the frames
+    comes, in time order, and the server ends with the run. The in-process mode, which has no
+    bus, and the web view's port are refused before anything starts."""
+    for args, why in ((["--mode", "in-process", "--foxglove", "8765"], "in-process mode has no bus"),
+                      (["--foxglove", "8080", "--web-port", "8080"], "the web view's port")):  # fmt: skip
+        refused = subprocess.run([sys.executable, "-m", "cosim", "run", *args],
+                                 capture_output=True, text=True, timeout=60)  # fmt: skip
+        assert refused.returncode == 2 and why in refused.stderr, refused.stderr
     port = free_port()
     cmd = [sys.executable, "-m", "cosim", "run", "default", "--mode", "realtime", "--speed", "2",
            "--no-web", "--no-record", "--max-time", "16", "--foxglove", str(port), "--json"]  # fmt: skip
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     client = Client(f"ws://127.0.0.1:{port}")
+    k = keys("default")
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 120
         while True:  # until the run has started its server
             try:
-                asyncio.run(client.session(lambda: None, wait_s=2.0))
+                asyncio.run(client.session(lambda i: None, (lambda: None,
+                                           lambda c: len(c.of(k.powertrain)) >= 60)))  # fmt: skip
                 break
             except OSError:
                 assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
@@ -186,12 +250,11 @@ def test_cosim_run_foxglove_streams_the_run_and_stops_with_it():
             proc.wait()
     assert proc.returncode == 0 and "Traceback" not in err, err
     assert json.loads(out.strip().splitlines()[-1])["sim_time_s"] >= 15.9  # flown to its end
-    by_topic: dict[str, list[int]] = {}
-    for key, t_ns, _ in client.messages:
-        by_topic.setdefault(key.split("/", 2)[2], []).append(t_ns)
-    for key in ("host/aircraft", "host/powertrain", "lever/state", "lever/scene"):
-        times = by_topic.get(key, [])
-        assert len(times) >= 20, (key, len(times))  # 2 s of x2 at 30 Hz: ~120
+    for key in (k.aircraft, k.powertrain, k.state, k.scene):
+        times = [t for t, _ in client.of(key)]
+        assert len(times) >= 20, (key, len(times))  # 60 powertrain states: 2 s of flight
         assert times == sorted(times)
     with pytest.raises(OSError):  # the server went with the run
-        asyncio.run(Client(f"ws://127.0.0.1:{port}").session(lambda: None, wait_s=0.1))
+        asyncio.run(
+            Client(f"ws://127.0.0.1:{port}").session(lambda i: None, (lambda: None, lambda c: True))
+        )
