@@ -78,6 +78,9 @@ class FoxgloveBridge:
         self.skipped: dict[str, int] = {}
         self.errors: dict[str, int] = {}
         self.run_number: int | None = None
+        self._frame_seq = -1
+        """The last frame's seq: one lower is a new host process's (its publisher's seq starts
+        again), the run then new whether or not its start event was read."""
         self.sessions = 0
         """Sessions cleared for a new run."""
         self._stop = threading.Event()
@@ -126,15 +129,20 @@ class FoxgloveBridge:
         self._channels[key].log(msgspec.json.encode(msg), log_time=t_ns)
         self.logged[key] = self.logged.get(key, 0) + 1
 
-    def _new_run(self, run: int) -> None:
-        """A run's start: a new session (Foxglove starts afresh: the run's time starts again)."""
-        if self.run_number is not None and run != self.run_number:
+    def _new_run(self, run: int, force: bool = False) -> None:
+        """A run's start: a new session (Foxglove starts afresh: the run's time starts again).
+        `force`: a new host process, whose run number may equal the old one's."""
+        if self.run_number is not None and (force or run != self.run_number):
             self.server.clear_session()
             self.sessions += 1
             self._last.clear()
         self.run_number = run
 
     def on_frame(self, frame: ObserverFrame) -> None:
+        new_host = frame.seq < self._frame_seq
+        self._frame_seq = frame.seq
+        if new_host and self.run_number is not None:
+            self._new_run(frame.run, force=True)
         if self.run_number is not None and frame.run < self.run_number:
             return  # an older run's frame, read after the new run's start
         if frame.run != self.run_number:
@@ -154,8 +162,9 @@ class FoxgloveBridge:
             self.server.broadcast_time(t_ns)
 
     def on_event(self, ev: Event) -> None:
-        if ev.kind == "start" and ev.value >= 1 and ev.value == int(ev.value):
+        if ev.kind == "start" and 1 <= ev.value < 2**31 and ev.value == int(ev.value):
             self._new_run(int(ev.value))  # its value is the run's number: before its frames
+            self._frame_seq = -1  # and its frames may come from a new host process
         self._log(self.keys.events, ev, ev.t_s)
 
     def _safe(self, handle: Callable[[Any], None], key: str) -> Callable[[Any], None]:

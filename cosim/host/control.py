@@ -104,13 +104,20 @@ def lever_command(
     return cmd
 
 
+FOXGLOVE_UP_S = 30.0
+"""How long `cosim foxglove` may take to listen (a Python process that opens a Zenoh session and
+the SDK's server: ~1-2 s here)."""
+
+
 def _start_foxglove(
-    opts: BusOptions, endpoint: str, run_id: str, procs: list, quiet: bool
+    opts: BusOptions, endpoint: str, run_id: str, web_port: int | None, procs: list, quiet: bool
 ) -> subprocess.Popen | None:
     """`cosim foxglove` on the run's bus, among the run's children (`cosim run --foxglove`)."""
     port = opts.foxglove_port
     if port is None:
         return None
+    if port == web_port:
+        raise UserError(f"port {port} is the web view's: give another --foxglove")
     if not processes.port_free(port):
         raise UserError(f"port {port} is in use (the bus, a web view?): give another --foxglove")
     cmd = ["foxglove", "--connect", endpoint, "--run", run_id, "--port", str(port)]
@@ -121,7 +128,7 @@ def _start_foxglove(
 def wait_for_foxglove(proc: subprocess.Popen, port: int) -> str:
     """Until `cosim foxglove` listens (its bus readers are declared by then); its URL. A
     UserError, with its last line, if it exits first."""
-    deadline = time.monotonic() + LEVER_UP_S
+    deadline = time.monotonic() + FOXGLOVE_UP_S
     while True:
         with contextlib.suppress(OSError), socket.create_connection(("127.0.0.1", port), 0.5):
             return f"ws://127.0.0.1:{port}"
@@ -130,7 +137,8 @@ def wait_for_foxglove(proc: subprocess.Popen, port: int) -> str:
             raise UserError(f"the Foxglove server (cosim foxglove) did not start: {why}")
         if time.monotonic() > deadline:
             raise UserError(
-                f"the Foxglove server did not listen on port {port} in {LEVER_UP_S:g} s"
+                f"the Foxglove server (cosim foxglove) did not listen on port {port} in "
+                f"{FOXGLOVE_UP_S:g} s"
             )
         time.sleep(0.05)  # polling interval: until it listens
 
@@ -202,7 +210,7 @@ def start(
             procs.append(processes.spawn(web_cmd, "the web view (cosim web)", quiet))
             info["web_url"] = f"http://127.0.0.1:{web_port}"
             info["web_pid"] = procs[-1].pid
-        fox = _start_foxglove(opts, endpoint, run_id, procs, quiet)
+        fox = _start_foxglove(opts, endpoint, run_id, web_port, procs, quiet)
         wait_for_lever(link, lever_proc, endpoint)
         if fox is not None:
             info["foxglove_url"] = wait_for_foxglove(fox, opts.foxglove_port or 0)

@@ -79,9 +79,11 @@ Observer = Callable[
 ]
 
 
-def _check_mode(mode: str, speed: float) -> None:
+def _check_mode(mode: str, speed: float, foxglove_port: int | None = None) -> None:
     if mode not in MODES:
         raise UserError(f"unknown mode {mode!r}: one of {', '.join(MODES)}")
+    if foxglove_port is not None and mode == "in-process":
+        raise UserError("foxglove_port: the in-process mode has no bus to stream from")
     if not (isinstance(speed, int | float) and math.isfinite(speed) and 0.01 <= speed <= 1000):
         raise UserError(f"speed {speed!r}: must be in [0.01, 1000]")
 
@@ -130,7 +132,7 @@ def run_mission(
     (`MissionResult.web`, `cosim run --linger`). `web_lever`: the web's virtual lever may take
     the lever (always when the pilot is "web"); `scenario_dir`: where cmd/scenario may name
     files; `shutdown`: cosim.host.shutdown."""
-    _check_mode(mode, speed)
+    _check_mode(mode, speed, foxglove_port)
     if not isinstance(scenario, Scenario):
         scenario = load_scenario(scenario)
     lever_map = lever_map or PowerLeverMap()

@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import json
 import signal
+import socket
 import struct
 import subprocess
 import sys
@@ -140,6 +141,11 @@ def test_a_runs_frames_and_events_reach_a_foxglove_client_once_each_part():
             frames.put(ObserverFrame(t_s=0.6, run=2, aircraft=ac(0.6, 0.0),
                                      powertrain=pt(0.6, soc=0.9)))  # fmt: skip
 
+        def new_host() -> None:  # a new host process (its seq from 0), its start event missed
+            other = host.publisher(k.observer, ObserverFrame, reliable=True)
+            assert other.wait_matching(30.0)
+            other.put(ObserverFrame(t_s=0.3, run=1, aircraft=ac(0.3, 0.0), powertrain=pt(0.3)))
+
         def came(topic, t_ns):
             return lambda c: any(t == t_ns for t, _ in c.of(topic))
 
@@ -148,8 +154,9 @@ def test_a_runs_frames_and_events_reach_a_foxglove_client_once_each_part():
             probe,
             (run1, lambda c: came(k.powertrain, 2_000_000_000)(c)
                              and came(k.events, 2_049_999_999)(c)),
-            (reset, came(k.events, 0)),
+            (reset, lambda c: came(k.events, 0)(c) and len(c.infos) == 2),
             (run2, came(k.powertrain, 600_000_000)),
+            (new_host, lambda c: came(k.powertrain, 300_000_000)(c) and len(c.infos) == 3),
         ))  # fmt: skip
     finally:
         bridge.close()
@@ -165,17 +172,18 @@ def test_a_runs_frames_and_events_reach_a_foxglove_client_once_each_part():
         for key, _, _ in series:
             assert f"flightdeck/fx1/{key}" in topics, key
     power = client.of(k.powertrain)
-    assert [t for t, _ in power] == [2_000_000_000, 600_000_000], client.seq
+    assert [t for t, _ in power] == [2_000_000_000, 600_000_000, 300_000_000], client.seq
     assert msgspec.json.decode(power[0][1], type=PowertrainState) == p2
     state = client.of(k.state)
     assert len(state) == 1 and msgspec.json.decode(state[0][1], type=LeverState).position_m == 0.06
     # 2.05 s truncated to ns, as a recording's log times are
     assert [t for t, _ in client.of(k.events)] == [2_049_999_999, 0]
     # the new run cleared the session: a new server info, of a new session id (the SDK sends it
-    # on its control queue, the messages on another: it may come after the start event's)
-    assert len(client.infos) == 2 and ("msg", k.events, 0) in client.seq
+    # on its control queue, the messages on another: it may come after the start event's); the
+    # new host's run 1 (lower than 2) cleared it again and was streamed
+    assert len(client.infos) == 3 and ("msg", k.events, 0) in client.seq
     assert client.infos[0]["sessionId"] != client.infos[1]["sessionId"]
-    assert bridge.sessions == 1 and not bridge.errors
+    assert bridge.sessions == 2 and not bridge.errors
     assert bridge.skipped == {k.events: 1, k.aircraft: 1, k.powertrain: 1}
 
 
@@ -190,6 +198,14 @@ def test_cosim_foxglove_serves_a_run_and_refuses_a_taken_port():
     try:
         frames = host.publisher(host.keys.observer, ObserverFrame, reliable=True)
         assert frames.wait_matching(60.0)
+        deadline = time.monotonic() + 60
+        while True:  # until its server listens (its bus readers are declared before it)
+            try:
+                socket.create_connection(("127.0.0.1", port), 1.0).close()
+                break
+            except OSError:
+                assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+                time.sleep(0.1)  # polling interval: until it listens
         taken = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
         assert taken.returncode == 2 and "Traceback" not in taken.stderr
         assert f"cannot serve Foxglove on 127.0.0.1:{port}" in taken.stderr
