@@ -274,3 +274,22 @@ def test_cosim_run_foxglove_streams_the_run_and_stops_with_it():
         asyncio.run(
             Client(f"ws://127.0.0.1:{port}").session(lambda i: None, (lambda: None, lambda c: True))
         )
+
+
+@pytest.mark.process
+def test_a_foxglove_server_that_exits_before_listening_fails_the_run_with_its_reason():
+    """`cosim run --foxglove`'s wait (cosim.host.control.wait_for_foxglove) on a real `cosim
+    foxglove` that cannot start (here a port out of range): the run's error names the server
+    and carries its last line, instead of a run streaming to nobody."""
+    from cosim.contracts.errors import UserError
+    from cosim.host import processes
+    from cosim.host.control import wait_for_foxglove
+
+    proc = processes.spawn(["foxglove", "--port", "0"], "the Foxglove server")
+    try:
+        with pytest.raises(UserError) as err:
+            wait_for_foxglove(proc, free_port())
+    finally:
+        processes.stop_all([proc])
+    assert "the Foxglove server (cosim foxglove) did not start" in str(err.value)
+    assert "--port 0: must be in 1..65535" in str(err.value)
