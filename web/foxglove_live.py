@@ -36,14 +36,15 @@ from cosim.contracts.messages import (
     PowertrainState,
 )
 
-PARTS: tuple[tuple[str, str, type], ...] = (
-    ("aircraft", "aircraft", AircraftState),
-    ("powertrain", "powertrain", PowertrainState),
-    ("state", "state", LeverState),
-    ("scene", "scene", HapticScene),
-    ("intent", "intent", LeverIntent),
+PARTS: tuple[tuple[str, type], ...] = (
+    ("aircraft", AircraftState),
+    ("powertrain", PowertrainState),
+    ("state", LeverState),
+    ("scene", HapticScene),
+    ("intent", LeverIntent),
 )
-"""(the ObserverFrame field, the bus key's name in `Keys`, its type) of each part streamed."""
+"""(the ObserverFrame field, which is also the bus key's name in `Keys`, its type) of each part
+streamed."""
 
 READ_S = 0.02
 """How often the bridge reads the bus (a pass takes what came since the last one)."""
@@ -89,9 +90,9 @@ class FoxgloveBridge:
             # every topic advertised from the start (a client subscribes to what it was
             # shown), and the readers declared before the server listens: who connects once it
             # does misses nothing the host put after that
-            for _, name, kind in PARTS:
-                self._channel(getattr(self.keys, name), kind)
-            self._channel(self.keys.events, Event)
+            kinds = [(getattr(self.keys, name), kind) for name, kind in PARTS]
+            for key, kind in [*kinds, (self.keys.events, Event)]:
+                self._channels[key] = self._channel(key, kind)
             self._frames = self.bus.poller(self.keys.observer, ObserverFrame, 4096)
             self._events = self.bus.poller(self.keys.events, Event, 4096)
             self.server = foxglove.start_server(
@@ -110,16 +111,13 @@ class FoxgloveBridge:
         return self
 
     def _channel(self, key: str, kind: type) -> foxglove.Channel:
-        ch = self._channels.get(key)
-        if ch is None:
-            schema = foxglove.Schema(
-                name=kind.__name__,
-                encoding="jsonschema",
-                data=msgspec.json.encode(msgspec.json.schema(kind)),
-            )
-            ch = foxglove.Channel(key, schema=schema, message_encoding="json", context=self._ctx)
-            self._channels[key] = ch
-        return ch
+        """Topic `key` for messages of `kind`, JSON with its JSON schema (as a recording's)."""
+        schema = foxglove.Schema(
+            name=kind.__name__,
+            encoding="jsonschema",
+            data=msgspec.json.encode(msgspec.json.schema(kind)),
+        )
+        return foxglove.Channel(key, schema=schema, message_encoding="json", context=self._ctx)
 
     def _log(self, key: str, msg: msgspec.Struct, t_s: float) -> None:
         t_ns = _ns(t_s)
@@ -147,8 +145,8 @@ class FoxgloveBridge:
             return  # an older run's frame, read after the new run's start
         if frame.run != self.run_number:
             self._new_run(frame.run)
-        for field, name, _ in PARTS:
-            part = getattr(frame, field)
+        for name, _ in PARTS:
+            part = getattr(frame, name)
             if part is None:
                 continue
             key = getattr(self.keys, name)

@@ -400,7 +400,6 @@ def _window(page: Any, cdp: Any, pids: dict[str, int], received: list[int], wind
     mt0, e0 = machine_ticks(), all_cpu_s()
     page.wait_for_timeout(1e3 * window_s)
     mt1, e1 = machine_ticks(), all_cpu_s()
-    loop_ms = machine_loop_ms()  # after the window (it takes a CPU from the page meanwhile)
     b1, c1 = received[0], {k: cpu_s([p]) for k, p in pids.items()}
     k1 = chromium_cpu_s(pids["browser"])
     w1 = main_thread_wait_s(pids["browser"])
@@ -415,8 +414,10 @@ def _window(page: Any, cdp: Any, pids: dict[str, int], received: list[int], wind
     s1 = _num(r["sim"])
     r["sim_s"] = (s1 - s0) if s0 is not None and s1 is not None else 0.0
     cpu = {k: _cores(c0[k], c1[k], dt) for k in pids}
-    # the bench's tree holds chromium, the view and the run (its children)
-    r["machine"] = {**machine_state((mt0, mt1), (e0, e1), dt, cpu["browser"]), "loop_ms": loop_ms}
+    # the bench's tree holds chromium, the view and the run (its children); the loop runs
+    # once everything of the window is read (its CPU in none of the window's figures)
+    r["machine"] = {**machine_state((mt0, mt1), (e0, e1), dt, cpu["browser"]),
+                    "loop_ms": machine_loop_ms()}  # fmt: skip
     return r, (b1 - b0) / dt, cpu, (m0, m1, r["dt"])
 
 

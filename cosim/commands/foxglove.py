@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import socket
 import sys
 
 from cosim.contracts.errors import UserError
@@ -46,18 +45,14 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def check_port(host: str, port: int) -> None:
-    """The port must be free now (as a listening server binds it: a connection of an earlier
-    server in TIME_WAIT does not make it busy, a listener does)."""
+    """The port must be free now (`cosim.host.processes.port_free`: as a listening server binds
+    it)."""
+    from cosim.host.processes import port_free
+
     if not 0 < port < 65536:
         raise UserError(f"--port {port}: must be in 1..65535")
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            s.bind((host, port))
-        except OSError as exc:
-            raise UserError(
-                f"cannot serve Foxglove on {host}:{port}: {exc.strerror or exc}"
-            ) from None
+    if not port_free(port, host):
+        raise UserError(f"cannot serve Foxglove on {host}:{port}: the port is in use")
 
 
 def run(args: argparse.Namespace) -> int:

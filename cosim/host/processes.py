@@ -126,13 +126,13 @@ def take(procs: list[subprocess.Popen], pid: int | None) -> subprocess.Popen | N
     return None
 
 
-def port_free(port: int) -> bool:
+def port_free(port: int, host: str = "127.0.0.1") -> bool:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
         # as a listening server does: a connection of a previous run in TIME_WAIT does not
         # make the port busy, a listener does
         s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
-            s.bind(("127.0.0.1", port))
+            s.bind((host, port))
         except OSError:
             return False
     return True
